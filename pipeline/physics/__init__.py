@@ -1,0 +1,1 @@
+"""Pure physics: numpy arrays in, arrays or frozen dataclasses out. No I/O, logging or globals."""
