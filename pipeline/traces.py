@@ -1,0 +1,539 @@
+"""Rerun traces: one ``.rrd`` per trial for visual spot-checks (issue #4 item 5).
+
+``write_trace`` logs a trial's canonical frame, each model's simulated heading,
+the residuals, execute/overshoot markers, trigger lines, a text log of events
+and a markdown document of trial/vessel properties and K/T estimates, with a
+default blueprint. ``read_trace`` reads a file back with ``rerun.chunk.RrdReader``
+(tests and users). ``should_trace`` implements ``--traces none|flagged|all``,
+``trace_path`` the layout ``OUT/traces/<vessel_id>/<trial_id>.rrd`` and
+``open_viewer`` spawns the viewer.
+
+Entity paths (all on the timeline ``time`` = the frame's ``t`` [s]; series that
+come from the frame also on ``utc`` when ``timestamp`` is complete):
+
+=========================  ===============================================
+``heading/measured``       heading_deg [deg], one row per frame sample
+``heading/<model>``        simulated heading [deg] of each simulation
+``heading/trigger_plus``   psi0 + trigger [deg] (2 rows: first, last t)
+``heading/trigger_minus``  psi0 - trigger [deg]
+``heading/overshoot``      markers at each period's t_max_s (measured heading)
+``rudder/measured``        rudder_deg [deg], + = bow to starboard
+``rudder/execute``         markers at each period's t_execute_s (measured rudder)
+``yaw_rate/measured``      yaw_rate_deg_s [deg/s]
+``speed/measured``         speed_mps [m/s] (only when any value is finite)
+``residual/<model>``       heading_deg - simulated [deg]
+``events``                 rr.TextLog (text, level)
+``properties``             rr.TextDocument (markdown), static
+=========================  ===============================================
+
+rerun is imported inside the functions (``import rerun`` costs about 0.35 s).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import shutil
+import subprocess
+import sys
+import uuid
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+APPLICATION_ID = "seatrial"
+TIMELINE = "time"
+UTC_TIMELINE = "utc"
+TRACE_POLICIES = ("none", "flagged", "all")
+
+# uuid5 namespace of trace recording ids: the same trial always gets the same id,
+# so the viewer treats a re-run trace as the same recording.
+_RECORDING_NAMESPACE = uuid.uuid5(uuid.NAMESPACE_URL, "https://seatrial/traces")
+
+_MEASURED_COLOR = (230, 230, 230)
+_MODEL_COLORS = {
+    "journee_quick": (255, 159, 28),
+    "exact_match": (66, 135, 245),
+    "output_error": (46, 204, 113),
+    "gap_base": (186, 104, 200),
+    "gap_extended": (239, 83, 80),
+}
+_FALLBACK_COLORS = ((0, 188, 212), (255, 235, 59), (141, 110, 99), (158, 158, 158), (233, 30, 99))
+_TRIGGER_COLOR = (120, 120, 120)
+_LEVELS = {"critical": "CRITICAL", "error": "ERROR", "warn": "WARN", "warning": "WARN",
+           "info": "INFO", "debug": "DEBUG", "trace": "TRACE"}
+
+
+class ViewerUnavailableError(RuntimeError):
+    """The rerun viewer cannot be started here (no display, no binary)."""
+
+
+# --------------------------------------------------------------------------- paths and policy
+
+def trace_path(out_dir: str | os.PathLike, vessel_id: str, trial_id: str) -> Path:
+    """``out_dir/traces/<vessel_id>/<trial_id>.rrd``."""
+    return Path(out_dir) / "traces" / str(vessel_id) / f"{trial_id}.rrd"
+
+
+def recording_id(trial_id: str) -> str:
+    """Deterministic rerun recording id of a trial (uuid5 of the trial id)."""
+    return str(uuid.uuid5(_RECORDING_NAMESPACE, str(trial_id)))
+
+
+def should_trace(policy: str, *, imo_pass: bool | None, gap_large: bool | None,
+                 warnings: Iterable[str] | int | bool | None) -> bool:
+    """Whether to write a trace under ``--traces none|flagged|all``.
+
+    ``flagged``: the trial failed an IMO check (``imo_pass is False``; ``None``
+    = not assessed, not a failure), has a large model gap, or any warning.
+    ``warnings`` is a list of messages or a count/flag.
+    """
+    if policy not in TRACE_POLICIES:
+        raise ValueError(f"Parameter `policy`: must be one of {', '.join(TRACE_POLICIES)}, got {policy!r}")
+    if policy == "none":
+        return False
+    if policy == "all":
+        return True
+    if isinstance(warnings, (bool, int)) or warnings is None:
+        has_warnings = bool(warnings)
+    else:
+        has_warnings = any(True for _ in warnings)
+    return imo_pass is False or bool(gap_large) or has_warnings
+
+
+# --------------------------------------------------------------------------- writing
+
+def write_trace(path: str | os.PathLike, *, vessel, trial_id: str, frame, detection=None,
+                kt_rows: Iterable[Mapping[str, Any]] = (),
+                simulations: Mapping[str, Any] | None = None,
+                events: Iterable[tuple] = (), gap: Mapping[str, Any] | None = None,
+                properties: Mapping[str, Any] | None = None) -> Path:
+    """Write one trial's rerun trace to ``path`` (atomically) and return ``path``.
+
+    Parameters
+    ----------
+    path : destination ``.rrd``; parent folders are created. The file is written
+        under a hidden temporary name in the same folder and renamed once the
+        recording is closed, so a partial file never has the final name.
+    vessel : pipeline.vessel.Vessel
+    trial_id : str
+    frame : pandas.DataFrame, canonical columns (``t`` [s] and ``heading_deg``
+        required; ``rudder_deg``, ``yaw_rate_deg_s``, ``speed_mps``, ``timestamp``
+        logged when present)
+    detection : Detection or None (rejected / other records)
+    kt_rows : kt_estimates rows (method, K [1/s], T [s], delta_r [deg], status, reason)
+    simulations : {model name: simulated heading [deg], same length as frame}
+    events : (t [s], level, text) tuples; level like "info", "warn", "error";
+        t None/NaN puts the event at the first sample
+    gap : model-gap information for this trial (shown in the properties document)
+    properties : trial and vessel properties (shown in the properties document)
+
+    Raises
+    ------
+    ValueError naming the parameter, for a frame without ``t``/``heading_deg`` or a
+    simulation whose length differs from the frame's.
+    """
+    import rerun as rr
+
+    path = Path(path)
+    t, heading = _frame_series(frame)
+    n = t.size
+    sims = {}
+    for name, values in (simulations or {}).items():
+        arr = np.asarray(values, dtype=float)
+        if arr.shape != (n,):
+            raise ValueError(f"Parameter `simulations`: {name!r} has shape {arr.shape}, "
+                             f"the frame has {n} samples")
+        sims[str(name)] = arr
+    kt_rows = [dict(r) for r in kt_rows]
+    events = sorted(((_event_time(e[0], t), _level(e[1]), str(e[2])) for e in events),
+                    key=lambda e: e[0])
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
+    rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id(trial_id))
+    try:
+        has_speed = "speed_mps" in frame and bool(np.isfinite(_col(frame, "speed_mps")).any())
+        rec.save(tmp, default_blueprint=_blueprint(has_speed=has_speed))
+        rec.send_recording_name(f"{getattr(vessel, 'id', '?')} / {trial_id}")
+        utc = _utc_ns(frame)
+        if utc is not None and n:
+            rec.send_recording_start_time_nanos(int(utc[0]))
+        _log_frame(rec, rr, frame, t, heading, utc, sims, has_speed)
+        _log_detection(rec, rr, frame, t, heading, utc, detection)
+        _log_events(rec, rr, t, utc, events)
+        rec.log("properties",
+                rr.TextDocument(_properties_markdown(vessel, trial_id, frame, detection, kt_rows,
+                                                     sims, gap, properties),
+                                media_type=rr.MediaType.MARKDOWN),
+                static=True)
+        rec.flush()
+        rec.disconnect()
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            rec.disconnect()
+        finally:
+            tmp.unlink(missing_ok=True)
+        raise
+    return path
+
+
+def _col(frame, name: str) -> np.ndarray:
+    return np.asarray(frame[name], dtype=float)
+
+
+def _frame_series(frame) -> tuple[np.ndarray, np.ndarray]:
+    for name in ("t", "heading_deg"):
+        if name not in frame:
+            raise ValueError(f"Parameter `frame`: missing canonical column {name!r}")
+    t = _col(frame, "t")
+    if t.size > 1 and not np.all(np.diff(t) > 0):
+        raise ValueError("Parameter `frame`: column 't' must be strictly increasing")
+    return t, _col(frame, "heading_deg")
+
+
+def _utc_ns(frame) -> np.ndarray | None:
+    """UTC instants [ns since epoch] of the frame, or None if absent or incomplete."""
+    if "timestamp" not in frame:
+        return None
+    import pandas as pd
+
+    ts = pd.to_datetime(frame["timestamp"], utc=True)
+    if ts.isna().any():
+        return None
+    return ts.dt.tz_convert(None).to_numpy(dtype="datetime64[ns]").astype(np.int64)
+
+
+def _interp_utc(utc: np.ndarray | None, t: np.ndarray, ts: np.ndarray) -> np.ndarray | None:
+    if utc is None or t.size == 0:
+        return None
+    if t.size == 1:
+        return (utc[0] + np.round((ts - t[0]) * 1e9)).astype(np.int64)
+    # instants of events/markers: linear in t (extrapolated with the mean rate)
+    rate = (utc[-1] - utc[0]) / (t[-1] - t[0])
+    inside = np.interp(ts, t, utc.astype(float))
+    out = np.where(ts < t[0], utc[0] + (ts - t[0]) * rate,
+                   np.where(ts > t[-1], utc[-1] + (ts - t[-1]) * rate, inside))
+    return np.round(out).astype(np.int64)
+
+
+def _indexes(rr, ts: np.ndarray, utc_ns: np.ndarray | None) -> list:
+    idx = [rr.TimeColumn(TIMELINE, duration=ts)]
+    if utc_ns is not None:
+        idx.append(rr.TimeColumn(UTC_TIMELINE, timestamp=utc_ns.astype("datetime64[ns]")))
+    return idx
+
+
+def _send_series(rec, rr, entity: str, ts, values, utc_ns, *, name: str, color, width: float = 1.5):
+    rec.log(entity, rr.SeriesLines(names=name, colors=[color], widths=width), static=True)
+    if len(ts):
+        rec.send_columns(entity, indexes=_indexes(rr, ts, utc_ns),
+                         columns=rr.Scalars.columns(scalars=np.asarray(values, dtype=float)))
+
+
+def _send_markers(rec, rr, entity: str, ts, values, utc_ns, *, name: str, color, marker: str):
+    rec.log(entity, rr.SeriesPoints(names=name, colors=[color], markers=marker, marker_sizes=5.0),
+            static=True)
+    rec.send_columns(entity, indexes=_indexes(rr, ts, utc_ns),
+                     columns=rr.Scalars.columns(scalars=np.asarray(values, dtype=float)))
+
+
+def _model_color(name: str, i: int):
+    return _MODEL_COLORS.get(name, _FALLBACK_COLORS[i % len(_FALLBACK_COLORS)])
+
+
+def _log_frame(rec, rr, frame, t, heading, utc, sims, has_speed):
+    _send_series(rec, rr, "heading/measured", t, heading, utc, name="measured",
+                 color=_MEASURED_COLOR, width=2.0)
+    for i, (name, sim) in enumerate(sims.items()):
+        color = _model_color(name, i)
+        _send_series(rec, rr, f"heading/{name}", t, sim, utc, name=name, color=color)
+        _send_series(rec, rr, f"residual/{name}", t, heading - sim, utc,
+                     name=f"measured − {name}", color=color)
+    if "rudder_deg" in frame:
+        _send_series(rec, rr, "rudder/measured", t, _col(frame, "rudder_deg"), utc,
+                     name="rudder", color=_MEASURED_COLOR)
+    if "yaw_rate_deg_s" in frame:
+        _send_series(rec, rr, "yaw_rate/measured", t, _col(frame, "yaw_rate_deg_s"), utc,
+                     name="yaw rate", color=_MEASURED_COLOR)
+    if has_speed:
+        _send_series(rec, rr, "speed/measured", t, _col(frame, "speed_mps"), utc,
+                     name="speed", color=_MEASURED_COLOR)
+
+
+def _finite(x) -> float | None:
+    try:
+        v = float(x)
+    except (TypeError, ValueError):
+        return None
+    return v if math.isfinite(v) else None
+
+
+def _log_detection(rec, rr, frame, t, heading, utc, detection):
+    if detection is None or t.size == 0:
+        return
+    psi0 = _finite(getattr(detection, "psi0_deg", None))
+    trig = _finite(getattr(detection, "trigger_nominal_deg", None))
+    if psi0 is not None and trig is not None:
+        ends = np.array([t[0], t[-1]])
+        ends_utc = None if utc is None else utc[[0, -1]]
+        for entity, sign, label in (("heading/trigger_plus", 1, "+"), ("heading/trigger_minus", -1, "−")):
+            rec.log(entity, rr.SeriesLines(names=f"ψ0 {label} {trig:g}°", colors=[_TRIGGER_COLOR], widths=1.0),
+                    static=True)
+            rec.send_columns(entity, indexes=_indexes(rr, ends, ends_utc),
+                             columns=rr.Scalars.columns(scalars=np.full(2, psi0 + sign * trig)))
+    periods = list(getattr(detection, "periods", None) or [])
+    t_exec = np.array([v for p in periods if (v := _finite(p.get("t_execute_s"))) is not None])
+    if t_exec.size and "rudder_deg" in frame:
+        t_exec.sort()
+        _send_markers(rec, rr, "rudder/execute", t_exec, np.interp(t_exec, t, _col(frame, "rudder_deg")),
+                      _interp_utc(utc, t, t_exec), name="execute", color=(255, 64, 129), marker="diamond")
+    t_max = np.array([v for p in periods if (v := _finite(p.get("t_max_s"))) is not None])
+    if t_max.size:
+        t_max.sort()
+        _send_markers(rec, rr, "heading/overshoot", t_max, np.interp(t_max, t, heading),
+                      _interp_utc(utc, t, t_max), name="overshoot", color=(255, 64, 129), marker="up")
+
+
+def _event_time(t_s, t: np.ndarray) -> float:
+    v = _finite(t_s)
+    if v is None:
+        return float(t[0]) if t.size else 0.0
+    return v
+
+
+def _level(level) -> str:
+    s = str(level or "info").strip()
+    return _LEVELS.get(s.lower(), s.upper())
+
+
+def _log_events(rec, rr, t, utc, events):
+    if not events:
+        return
+    ts = np.array([e[0] for e in events], dtype=float)
+    rec.send_columns("events", indexes=_indexes(rr, ts, _interp_utc(utc, t, ts)),
+                     columns=rr.TextLog.columns(text=[e[2] for e in events],
+                                                level=[e[1] for e in events]))
+
+
+# --------------------------------------------------------------------------- properties document
+
+def _fmt(v) -> str:
+    if v is None:
+        return "—"
+    if isinstance(v, float):
+        return "—" if not math.isfinite(v) else f"{v:.6g}"
+    if dataclasses.is_dataclass(v) and not isinstance(v, type):
+        parts = {k: x for k, x in dataclasses.asdict(v).items() if x is not None}
+        return ", ".join(f"{k}={_fmt(x)}" for k, x in parts.items()) or "—"
+    return str(v).replace("|", "\\|").replace("\n", " ")
+
+
+def _kv_table(items: Iterable[tuple[str, Any]]) -> list[str]:
+    lines = ["| key | value |", "| --- | --- |"]
+    lines += [f"| {k} | {_fmt(v)} |" for k, v in items]
+    return lines
+
+
+def _rows_table(rows: list[Mapping[str, Any]], columns: list[str]) -> list[str]:
+    lines = ["| " + " | ".join(columns) + " |", "|" + " --- |" * len(columns)]
+    lines += ["| " + " | ".join(_fmt(r.get(c)) for c in columns) + " |" for r in rows]
+    return lines
+
+
+def _properties_markdown(vessel, trial_id, frame, detection, kt_rows, sims, gap, properties) -> str:
+    md = [f"# Trial {trial_id}", ""]
+    vessel_items = ([(f.name, getattr(vessel, f.name)) for f in dataclasses.fields(vessel)]
+                    if dataclasses.is_dataclass(vessel) else list(vars(vessel).items()))
+    md += ["## Trial", ""]
+    t = _col(frame, "t")
+    trial_items = [("trial_id", trial_id), ("samples", int(t.size)),
+                   ("duration_s", float(t[-1] - t[0]) if t.size else None)]
+    if "timestamp" in frame and len(frame):
+        trial_items.append(("start_utc", frame["timestamp"].iloc[0]))
+    trial_items += list((properties or {}).items())
+    md += _kv_table(trial_items) + [""]
+    md += ["## Vessel", ""]
+    md += _kv_table((k, v) for k, v in vessel_items if _fmt(v) not in ("—", "", "{}")) + [""]
+    if detection is not None:
+        md += ["## Detection", ""]
+        md += _kv_table((k, getattr(detection, k, None)) for k in
+                        ("kind", "rudder_nominal_deg", "trigger_nominal_deg", "first_side", "psi0_deg")) + [""]
+        periods = list(getattr(detection, "periods", None) or [])
+        if periods:
+            cols = [c for c in ("reversal", "t_execute_s", "t_trigger_s", "t_max_s", "y_max_deg",
+                                "overshoot_deg") if any(c in p for p in periods)]
+            md += ["### Periods", ""] + _rows_table(periods, cols) + [""]
+        warns = list(getattr(detection, "warnings", None) or [])
+        if warns:
+            md += ["### Warnings", ""] + [f"- {_fmt(w)}" for w in warns] + [""]
+    if kt_rows:
+        cols = ["method", "K", "T", "delta_r", "status"]
+        if any(r.get("reason") for r in kt_rows):
+            cols.append("reason")
+        md += ["## K / T estimates", ""] + _rows_table(kt_rows, cols) + [""]
+    if sims:
+        heading = _col(frame, "heading_deg")
+        rows = []
+        for name, sim in sims.items():
+            res = heading - sim
+            ok = np.isfinite(res)
+            rows.append({"model": name,
+                         "rms_residual_deg": float(np.sqrt(np.mean(res[ok] ** 2))) if ok.any() else None,
+                         "max_abs_residual_deg": float(np.max(np.abs(res[ok]))) if ok.any() else None})
+        md += ["## Simulations", ""] + _rows_table(rows, ["model", "rms_residual_deg",
+                                                          "max_abs_residual_deg"]) + [""]
+    if gap:
+        md += ["## Model gap", ""] + _kv_table(gap.items()) + [""]
+    return "\n".join(md)
+
+
+# --------------------------------------------------------------------------- blueprint
+
+def _blueprint(*, has_speed: bool):
+    import rerun.blueprint as rrb
+
+    plots = [
+        rrb.TimeSeriesView(origin="/heading", name="Heading [deg]: measured, models, trigger lines"),
+        rrb.TimeSeriesView(origin="/rudder", name="Rudder [deg] with executes"),
+        rrb.TimeSeriesView(origin="/yaw_rate", name="Yaw rate [deg/s]"),
+        rrb.TimeSeriesView(origin="/residual", name="Residual measured − model [deg]"),
+    ]
+    shares = [3.0, 2.0, 2.0, 2.0]
+    if has_speed:
+        plots.append(rrb.TimeSeriesView(origin="/speed", name="Speed [m/s]"))
+        shares.append(1.0)
+    texts = rrb.Horizontal(rrb.TextLogView(origin="/events", name="Events"),
+                           rrb.TextDocumentView(origin="/properties", name="Properties"),
+                           column_shares=[1.0, 1.0])
+    return rrb.Blueprint(rrb.Vertical(*plots, texts, row_shares=shares + [2.0]),
+                         collapse_panels=False)
+
+
+# --------------------------------------------------------------------------- reading
+
+def read_trace(path: str | os.PathLike) -> dict[str, dict[str, Any]]:
+    """Read a trace back: ``{entity path (no leading '/'): entry}``.
+
+    Each entry may hold:
+      ``time``   : ndarray [s] on the ``time`` timeline (sorted)
+      ``utc``    : ndarray datetime64[ns], when that timeline exists
+      ``values`` : ndarray float, the Scalars (one per row; NaN where a row is empty)
+      ``text``   : list[str] (TextLog rows, or the TextDocument)
+      ``level``  : list[str] (TextLog levels)
+      ``static`` : {component: list of values} of static data (series names, colours, ...)
+    Entities that start with ``__`` (recording properties) are left out.
+    """
+    import pyarrow as pa
+    from rerun.chunk import RrdReader
+
+    store = RrdReader(str(path)).store()
+    out: dict[str, dict[str, Any]] = {}
+    temporal: dict[str, list] = {}
+    for chunk in store.stream().to_chunks():
+        entity = chunk.entity_path.lstrip("/")
+        if entity.startswith("__") or chunk.num_rows == 0:
+            continue
+        rb = chunk.to_record_batch()
+        entry = out.setdefault(entity, {})
+        if chunk.is_static:
+            static = entry.setdefault("static", {})
+            for name in rb.schema.names:
+                if name.startswith("rerun.controls"):
+                    continue
+                static[name] = rb.column(name).to_pylist()[-1]
+            if "TextDocument:text" in static and "text" not in entry:
+                entry["text"] = list(static["TextDocument:text"] or [])
+            continue
+        temporal.setdefault(entity, []).append(rb)
+
+    for entity, batches in temporal.items():
+        entry = out[entity]
+        parts: dict[str, list] = {}
+        for rb in batches:
+            names = rb.schema.names
+            if TIMELINE not in names:
+                continue
+            parts.setdefault("time", []).append(
+                rb.column(TIMELINE).cast(pa.int64()).to_numpy(zero_copy_only=False) / 1e9)
+            if UTC_TIMELINE in names:
+                parts.setdefault("utc", []).append(
+                    rb.column(UTC_TIMELINE).cast(pa.int64()).to_numpy(zero_copy_only=False)
+                    .astype("datetime64[ns]"))
+            if "Scalars:scalars" in names:
+                parts.setdefault("values", []).append(_first_of_lists(rb.column("Scalars:scalars")))
+            if "TextLog:text" in names:
+                parts.setdefault("text", []).append(np.array(_first_str(rb.column("TextLog:text")), dtype=object))
+                lv = (_first_str(rb.column("TextLog:level")) if "TextLog:level" in names
+                      else [None] * rb.num_rows)
+                parts.setdefault("level", []).append(np.array(lv, dtype=object))
+        if "time" not in parts:
+            continue
+        time = np.concatenate(parts["time"])
+        order = np.argsort(time, kind="stable")
+        entry["time"] = time[order]
+        for key in ("utc", "values"):
+            if key in parts and sum(map(len, parts[key])) == time.size:
+                entry[key] = np.concatenate(parts[key])[order]
+        for key in ("text", "level"):
+            if key in parts:
+                entry[key] = list(np.concatenate(parts[key])[order])
+    return out
+
+
+def _first_of_lists(col) -> np.ndarray:
+    """First element of each list row as float (NaN for null/empty rows)."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+
+    if isinstance(col, pa.ChunkedArray):
+        col = col.combine_chunks()
+    lengths = pc.list_value_length(col).to_numpy(zero_copy_only=False)
+    if col.null_count == 0 and np.all(lengths == 1):
+        return np.asarray(pc.list_flatten(col).to_numpy(zero_copy_only=False), dtype=float)
+    return np.array([(row[0] if row else np.nan) for row in col.to_pylist()], dtype=float)
+
+
+def _first_str(col) -> list:
+    return [(row[0] if row else None) for row in col.to_pylist()]
+
+
+# --------------------------------------------------------------------------- viewer
+
+def viewer_command(path: str | os.PathLike) -> list[str]:
+    """Command line that opens ``path`` in the rerun viewer of the installed rerun-sdk."""
+    exe = Path(sys.executable).with_name("rerun.exe" if os.name == "nt" else "rerun")
+    if exe.exists():
+        cmd = [str(exe)]
+    elif (found := shutil.which("rerun")) is not None:
+        cmd = [found]
+    else:
+        cmd = [sys.executable, "-m", "rerun_cli"]
+    return cmd + [str(Path(path))]
+
+
+def open_viewer(path: str | os.PathLike, *, env: Mapping[str, str] | None = None) -> subprocess.Popen:
+    """Spawn the rerun viewer on ``path`` (detached) and return the process.
+
+    Raises FileNotFoundError if the trace does not exist and ViewerUnavailableError
+    when no display is available (Linux without DISPLAY / WAYLAND_DISPLAY).
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"no trace at {path}")
+    env = dict(os.environ if env is None else env)
+    if sys.platform.startswith("linux") and not (env.get("DISPLAY") or env.get("WAYLAND_DISPLAY")):
+        raise ViewerUnavailableError(
+            f"cannot open the rerun viewer: no display (DISPLAY and WAYLAND_DISPLAY are unset). "
+            f"Copy the file to a machine with a display and run `rerun {path}` there, "
+            f"or use `seatrial show --print` to get the path.")
+    cmd = viewer_command(path)
+    try:
+        return subprocess.Popen(cmd, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                start_new_session=True)
+    except OSError as exc:
+        raise ViewerUnavailableError(f"cannot start the rerun viewer ({' '.join(cmd)}): {exc}") from exc
