@@ -1,0 +1,658 @@
+"""Forward model of sea-trial records and writers of the raw formats.
+
+Two layers (ARCHITECTURE.md):
+
+* pure simulation: :func:`simulate_zigzag_record` (closed-loop Kempf zigzag
+  from :func:`pipeline.physics.zigzag.simulate_zigzag`) and
+  :func:`simulate_course_keeping_record` (PD autopilot in a yaw disturbance)
+  return a frozen :class:`TrialRecord`: what the ship's loggers would have
+  recorded (sensor noise, quantisation, compass heading wrapped to 0..360,
+  ROT in deg/min, speed, dead-reckoned position) plus the truth.
+  Randomness only through the ``rng`` argument (``np.random.default_rng``).
+* writers, one per raw format of ARCHITECTURE.md "Raw formats":
+  :func:`write_nmea_tag`, :func:`write_nmea_iso`, :func:`write_nmea_bare`,
+  :func:`write_canonical_csv`, :func:`write_bridgelog_eu`, plus
+  :func:`write_vessel_toml` and :func:`write_sidecar`. Each writes a temporary
+  name in the same folder and renames it. Lines are built column-wise with
+  pyarrow string kernels and NMEA checksums by one ``np.bitwise_xor.reduceat``
+  (no per-line Python), so a 15-minute 10 Hz trial takes milliseconds.
+
+:func:`simulate_fleet` writes a whole synthetic archive from one seed.
+
+Conventions (DESIGN.md §2): degrees, seconds; rudder positive = bow to
+starboard (NMEA RSA uses the same sign); ROT negative = bow to port.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from dataclasses import dataclass, field
+from datetime import datetime, timedelta, timezone
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
+
+from pipeline.physics.zigzag import LinearNomoto, simulate_zigzag
+
+KNOT = 1852.0 / 3600.0  # m/s per knot
+EARTH_RADIUS_M = 6_371_000.0
+DEFAULT_START = datetime(2026, 3, 2, 10, 0, 0, tzinfo=timezone.utc)
+
+# written precision (decimals) of each logged quantity, shared by all writers
+DECIMALS = {"heading": 2, "rudder": 1, "rot": 1, "speed": 2, "cog": 1}
+DEFAULT_TALKERS = {"HDT": "HE", "ROT": "HE", "RSA": "AG", "RMC": "GP", "VTG": "GP", "ZDA": "GP"}
+
+
+# --------------------------------------------------------------------------- records
+
+@dataclass(frozen=True)
+class TrialRecord:
+    """One trial as logged on board, plus the simulation truth.
+
+    Arrays share the sample instants ``t`` [s] (from 0, uniform).
+    heading_deg [deg]   logged true heading, noisy, quantised, wrapped to [0, 360)
+    rudder_deg [deg]    logged rudder, + = bow to starboard
+    rot_deg_min [deg/min] logged rate of turn, + = bow to starboard
+    speed_kn [kn]       speed over ground (also written as STW-free SOG)
+    cog_deg [deg]       course over ground (wrapped)
+    lat_deg, lon_deg    dead-reckoned WGS84 position
+    heading_sim_deg     noise-free unwrapped heading of the plant (+ wave yaw for course keeping)
+    rudder_sim_deg      noise-free rudder angle driving the plant
+    yaw_rate_sim_deg_s  noise-free yaw rate
+    truth               K, T, delta_r, plant, executes, delays, noise, ... (plain values)
+    """
+
+    t: np.ndarray
+    start: datetime
+    heading_deg: np.ndarray
+    rudder_deg: np.ndarray
+    rot_deg_min: np.ndarray
+    speed_kn: np.ndarray
+    cog_deg: np.ndarray
+    lat_deg: np.ndarray
+    lon_deg: np.ndarray
+    heading_sim_deg: np.ndarray
+    rudder_sim_deg: np.ndarray
+    yaw_rate_sim_deg_s: np.ndarray
+    truth: dict = field(default_factory=dict)
+
+    @property
+    def rate_hz(self) -> float:
+        return 1.0 / float(self.t[1] - self.t[0])
+
+    @property
+    def unix_ms(self) -> np.ndarray:
+        """Sample instants as integer Unix milliseconds (UTC)."""
+        t0 = int(round(self.start.timestamp() * 1000.0))
+        return t0 + np.rint(self.t * 1000.0).astype(np.int64)
+
+
+def _plant_description(plant) -> dict:
+    desc = {"class": type(plant).__name__, "repr": repr(plant)}
+    for k in ("K", "T", "delta_r_deg"):
+        if hasattr(plant, k):
+            desc[k] = float(getattr(plant, k))
+    return desc
+
+
+def _quantise(x: np.ndarray, q: float) -> np.ndarray:
+    return np.rint(x / q) * q if q and q > 0 else x
+
+
+def _dead_reckoning(t: np.ndarray, course_deg: np.ndarray, speed_mps: np.ndarray,
+                    lat0_deg: float, lon0_deg: float) -> tuple[np.ndarray, np.ndarray]:
+    """Position by dead reckoning (trapezoid over the samples, flat-earth per step)."""
+    c = np.radians(course_deg)
+    vn, ve = speed_mps * np.cos(c), speed_mps * np.sin(c)
+    dt = np.diff(t)
+    north = np.concatenate([[0.0], np.cumsum(0.5 * (vn[1:] + vn[:-1]) * dt)])
+    east = np.concatenate([[0.0], np.cumsum(0.5 * (ve[1:] + ve[:-1]) * dt)])
+    lat = lat0_deg + np.degrees(north / EARTH_RADIUS_M)
+    lon = lon0_deg + np.degrees(east / (EARTH_RADIUS_M * np.cos(np.radians(lat0_deg))))
+    return lat, lon
+
+
+def _sensors(t, psi, r, rudder, speed_mps, rng, *, heading_noise_deg, heading_quant_deg,
+             rudder_noise_deg, rudder_quant_deg, rot_noise, rot_quant, speed_noise_kn,
+             start_pos):
+    n = t.size
+    heading = _quantise(psi + rng.normal(0.0, heading_noise_deg, n) if heading_noise_deg else psi,
+                        heading_quant_deg)
+    heading = np.mod(heading, 360.0)
+    heading = np.where(heading >= 360.0 - 1e-9, 0.0, heading)
+    rud = _quantise(rudder + (rng.normal(0.0, rudder_noise_deg, n) if rudder_noise_deg else 0.0),
+                    rudder_quant_deg)
+    rot = _quantise(r * 60.0 + (rng.normal(0.0, rot_noise, n) if rot_noise else 0.0), rot_quant)
+    speed_mps = np.broadcast_to(np.asarray(speed_mps, dtype=float), (n,)).copy()
+    sog = speed_mps / KNOT + (rng.normal(0.0, speed_noise_kn, n) if speed_noise_kn else 0.0)
+    lat, lon = _dead_reckoning(t, psi, speed_mps, *start_pos)
+    cog = np.mod(psi, 360.0)
+    return heading, rud, rot, np.maximum(sog, 0.0), cog, lat, lon
+
+
+def _draw_delays(helmsman_delay_s, n: int, rng) -> np.ndarray:
+    """Reaction delays [s] per reversal: a value, a sequence, or (lo, hi) drawn uniformly."""
+    if helmsman_delay_s is None:
+        helmsman_delay_s = (0.5, 3.0)
+    if isinstance(helmsman_delay_s, tuple) and len(helmsman_delay_s) == 2:
+        lo, hi = helmsman_delay_s
+        return rng.uniform(lo, hi, n)
+    d = np.asarray(helmsman_delay_s, dtype=float)
+    if d.ndim == 0:
+        return np.full(n, float(d))
+    if d.size < n:
+        raise ValueError(f"Parameter `helmsman_delay_s`: need {n} delays, got {d.size}")
+    return d[:n]
+
+
+def simulate_zigzag_record(plant, rudder_deg: float, trigger_deg: float | None = None, *,
+                           first_side: int = 1, rate_hz: float = 2.0,
+                           rng: np.random.Generator | None = None,
+                           n_executes: int = 7, duration_s: float | None = None,
+                           helmsman_delay_s=(0.5, 3.0), rudder_rate_deg_s: float = 2.32,
+                           approach_s: float = 30.0,
+                           heading_noise_deg: float = 0.05, heading_quant_deg: float = 0.1,
+                           rudder_noise_deg: float = 0.05, rudder_quant_deg: float = 0.1,
+                           rot_noise: float = 0.5, rot_quant: float = 0.1,
+                           speed_mps: float = 7.5, speed_noise_kn: float = 0.02,
+                           start_heading_deg: float = 0.0, start: datetime = DEFAULT_START,
+                           start_pos: tuple[float, float] = (54.0, 7.0)) -> TrialRecord:
+    """A logged zigzag trial: closed-loop Kempf manoeuvre + sensors.
+
+    Parameters
+    ----------
+    plant : object with ``run(t, rudder, state)`` and ``initial_state`` (pipeline.physics.zigzag)
+    rudder_deg, trigger_deg : float [deg]  nominal rudder angle and heading trigger (10/10 ...)
+    first_side : +1 | -1      first rudder to starboard (+1) or port
+    rate_hz : float [Hz]      logging rate
+    rng : numpy Generator     the only source of randomness (noise, drawn delays)
+    n_executes : int          rudder orders (7 = 3 full periods), raised to reach ``duration_s``
+    duration_s : float [s]    optional record length: reversals are repeated until the
+                              record reaches it, then it is cut there
+    helmsman_delay_s : float, sequence, or (lo, hi) [s] reaction delay per reversal;
+                              a 2-tuple draws uniformly per reversal
+    rudder_rate_deg_s : float [deg/s]  steering gear rate (IMO 2.32)
+    heading_noise_deg, heading_quant_deg : [deg]  gyro noise (1 sigma) and resolution
+    rudder_noise_deg, rudder_quant_deg : [deg]    rudder indicator noise and resolution
+    rot_noise, rot_quant : [deg/min]              ROT sensor noise and resolution
+    speed_mps : float [m/s]   ship speed (constant; a plant exposing
+                              ``speed_mps(t, r_deg_s)`` supplies its own speed loss)
+    start_heading_deg : [deg] base course psi0; start : UTC datetime of the first sample
+    """
+    rng = np.random.default_rng() if rng is None else rng
+    if not rate_hz > 0:
+        raise ValueError(f"Parameter `rate_hz`: must be > 0, got {rate_hz}")
+    dt_out = 1.0 / rate_hz
+    trig = rudder_deg if trigger_deg is None else trigger_deg
+    n_exec = n_executes
+    delays_all = _draw_delays(helmsman_delay_s, 400, rng)
+    for _ in range(8):
+        sim = simulate_zigzag(plant, rudder_deg, trig, first_side=first_side, n_executes=n_exec,
+                              rudder_rate_deg_s=rudder_rate_deg_s, approach_s=approach_s,
+                              helmsman_delay_s=delays_all[:max(n_exec - 1, 1)],
+                              psi0_deg=start_heading_deg, dt_out=dt_out)
+        if duration_s is None or sim.t[-1] >= duration_s:
+            break
+        per_exec = (sim.t[-1] - approach_s) / n_exec
+        n_exec = min(399, int(np.ceil((duration_s - approach_s) / per_exec)) + 2)
+    t, psi, r, rud = sim.t, sim.heading_deg, sim.yaw_rate_deg_s, sim.rudder_deg
+    if duration_s is not None:
+        keep = t <= duration_s + 1e-9
+        t, psi, r, rud = t[keep], psi[keep], r[keep], rud[keep]
+    executes = sim.execute_times_s[sim.execute_times_s <= t[-1]]
+    n_rev = max(executes.size - 1, 0)
+    speed = plant.speed_mps(t, r) if hasattr(plant, "speed_mps") and callable(plant.speed_mps) \
+        else np.full(t.size, float(speed_mps))
+    noise = dict(heading_noise_deg=heading_noise_deg, heading_quant_deg=heading_quant_deg,
+                 rudder_noise_deg=rudder_noise_deg, rudder_quant_deg=rudder_quant_deg,
+                 rot_noise=rot_noise, rot_quant=rot_quant, speed_noise_kn=speed_noise_kn)
+    heading, rudl, rot, sog, cog, lat, lon = _sensors(t, psi, r, rud, speed, rng,
+                                                      start_pos=start_pos, **noise)
+    truth = {
+        "kind": "zigzag", "rudder_deg": float(rudder_deg), "trigger_deg": float(trig),
+        "first_side": int(first_side), "psi0_deg": float(start_heading_deg),
+        "rate_hz": float(rate_hz), "rudder_rate_deg_s": float(rudder_rate_deg_s),
+        "approach_s": float(approach_s), "speed_mps": float(np.mean(speed)),
+        "plant": _plant_description(plant),
+        "K": getattr(plant, "K", None), "T": getattr(plant, "T", None),
+        "delta_r_deg": getattr(plant, "delta_r_deg", None),
+        "execute_times_s": executes.tolist(),
+        "trigger_times_s": sim.trigger_times_s[sim.trigger_times_s <= t[-1]].tolist(),
+        "helmsman_delays_s": delays_all[:n_rev].tolist(),
+        "noise": noise,
+    }
+    return TrialRecord(t=t, start=start, heading_deg=heading, rudder_deg=rudl, rot_deg_min=rot,
+                       speed_kn=sog, cog_deg=cog, lat_deg=lat, lon_deg=lon, heading_sim_deg=psi,
+                       rudder_sim_deg=rud, yaw_rate_sim_deg_s=r, truth=truth)
+
+
+def default_autopilot_gains(K: float, T: float, kp: float = 1.5, zeta: float = 0.8) -> tuple[float, float]:
+    """PD gains (kp [deg/deg], kd [s]) giving closed-loop damping ``zeta``.
+
+    Closed loop of ``T psi'' + psi' = K (-kp psi - kd psi')``:
+    omega_n = sqrt(K kp / T), zeta = (1 + K kd) / (2 sqrt(K kp T)).
+    """
+    kd = (2.0 * zeta * math.sqrt(K * kp * T) - 1.0) / K
+    return kp, max(kd, 0.0)
+
+
+def simulate_course_keeping_record(plant, *, duration_s: float = 900.0, rate_hz: float = 2.0,
+                                   rng: np.random.Generator | None = None,
+                                   course_deg: float = 0.0, kp: float | None = None,
+                                   kd: float | None = None, control_dt_s: float = 0.5,
+                                   rudder_rate_deg_s: float = 2.32, rudder_limit_deg: float = 35.0,
+                                   wave_yaw_amp_deg: float = 0.4,
+                                   wave_periods_s: Sequence[float] = (7.5, 9.0, 11.0),
+                                   disturbance_std_deg: float = 1.0, disturbance_tau_s: float = 60.0,
+                                   heading_noise_deg: float = 0.05, heading_quant_deg: float = 0.1,
+                                   rudder_noise_deg: float = 0.05, rudder_quant_deg: float = 0.1,
+                                   rot_noise: float = 0.5, rot_quant: float = 0.1,
+                                   speed_mps: float = 7.5, speed_noise_kn: float = 0.02,
+                                   start: datetime = DEFAULT_START,
+                                   start_pos: tuple[float, float] = (54.0, 7.0)) -> TrialRecord:
+    """A logged course-keeping record: PD autopilot holding ``course_deg``.
+
+    Plant input = logged rudder + a Gauss-Markov rudder-equivalent disturbance
+    w (std ``disturbance_std_deg``, correlation time ``disturbance_tau_s``, exact
+    AR(1) discretisation). The heading the gyro sees = plant heading + wave-induced
+    yaw (sum of sinusoids, total amplitude ``wave_yaw_amp_deg`` split over
+    ``wave_periods_s``, random phases). The autopilot (every ``control_dt_s``)
+    orders ``delta = -kp (psi_m - course) - kd r_m`` clipped to the rudder limit;
+    the gear moves linearly at most ``rudder_rate_deg_s`` over a control step.
+    Each control step is one ``plant.run`` on the output grid (exact for the
+    linear plant: the rudder is linear between samples, the disturbance is
+    linear between fine samples). Default gains: :func:`default_autopilot_gains`.
+    """
+    rng = np.random.default_rng() if rng is None else rng
+    dt_out = 1.0 / rate_hz
+    m = max(1, int(round(control_dt_s / dt_out)))
+    h = m * dt_out
+    n_steps = int(np.ceil(duration_s / h))
+    n = n_steps * m + 1
+    t = np.arange(n) * dt_out
+    K = getattr(plant, "K", 0.05)
+    T = getattr(plant, "T", 40.0)
+    if kp is None or kd is None:
+        kp0, kd0 = default_autopilot_gains(K, T)
+        kp = kp0 if kp is None else kp
+        kd = kd0 if kd is None else kd
+    # disturbances, on the output grid
+    a = math.exp(-dt_out / disturbance_tau_s)
+    e = rng.normal(0.0, disturbance_std_deg * math.sqrt(1 - a * a), n)
+    w = np.empty(n)
+    w[0] = rng.normal(0.0, disturbance_std_deg)
+    from scipy.signal import lfilter
+    w[1:] = lfilter([1.0], [1.0, -a], e[1:], zi=[a * w[0]])[0]
+    periods = np.asarray(wave_periods_s, dtype=float)
+    amps = np.full(periods.size, wave_yaw_amp_deg / max(periods.size, 1))
+    phases = rng.uniform(0, 2 * np.pi, periods.size)
+    om = 2 * np.pi / periods
+    wave = (amps[:, None] * np.sin(om[:, None] * t + phases[:, None])).sum(axis=0)
+    wave_r = (amps[:, None] * om[:, None] * np.cos(om[:, None] * t + phases[:, None])).sum(axis=0)
+    hn = rng.normal(0.0, heading_noise_deg, n_steps + 1) if heading_noise_deg else np.zeros(n_steps + 1)
+
+    psi = np.empty(n); r = np.empty(n); rud = np.empty(n)
+    state = plant.initial_state(course_deg, 0.0)
+    delta = getattr(plant, "delta_r_deg", 0.0)
+    psi[0], r[0], rud[0] = state[0], state[1], delta
+    max_step = rudder_rate_deg_s * h
+    for k in range(n_steps):
+        i0 = k * m
+        psi_m = psi[i0] + wave[i0] + hn[k]
+        r_m = r[i0] + wave_r[i0]
+        cmd = float(np.clip(-kp * (psi_m - course_deg) - kd * r_m, -rudder_limit_deg, rudder_limit_deg))
+        new = delta + float(np.clip(cmd - delta, -max_step, max_step))
+        seg = delta + (new - delta) * np.arange(m + 1) / m
+        rud[i0:i0 + m + 1] = seg
+        tg = t[i0:i0 + m + 1]
+        p, rr, state = plant.run(tg, seg + w[i0:i0 + m + 1], state)
+        psi[i0 + 1:i0 + m + 1] = p[1:]
+        r[i0 + 1:i0 + m + 1] = rr[1:]
+        delta = new
+    keep = t <= duration_s + 1e-9
+    t, psi, r, rud, wave, wave_r = t[keep], psi[keep], r[keep], rud[keep], wave[keep], wave_r[keep]
+    speed = plant.speed_mps(t, r) if hasattr(plant, "speed_mps") and callable(plant.speed_mps) \
+        else np.full(t.size, float(speed_mps))
+    noise = dict(heading_noise_deg=heading_noise_deg, heading_quant_deg=heading_quant_deg,
+                 rudder_noise_deg=rudder_noise_deg, rudder_quant_deg=rudder_quant_deg,
+                 rot_noise=rot_noise, rot_quant=rot_quant, speed_noise_kn=speed_noise_kn)
+    seen, seen_r = psi + wave, r + wave_r
+    heading, rudl, rot, sog, cog, lat, lon = _sensors(t, seen, seen_r, rud, speed, rng,
+                                                      start_pos=start_pos, **noise)
+    truth = {
+        "kind": "course_keeping", "course_deg": float(course_deg), "rate_hz": float(rate_hz),
+        "duration_s": float(t[-1]), "kp": float(kp), "kd": float(kd),
+        "control_dt_s": float(h), "rudder_rate_deg_s": float(rudder_rate_deg_s),
+        "speed_mps": float(np.mean(speed)), "plant": _plant_description(plant),
+        "K": getattr(plant, "K", None), "T": getattr(plant, "T", None),
+        "delta_r_deg": getattr(plant, "delta_r_deg", None),
+        "wave_yaw_amp_deg": float(wave_yaw_amp_deg), "wave_periods_s": periods.tolist(),
+        "disturbance_std_deg": float(disturbance_std_deg),
+        "disturbance_tau_s": float(disturbance_tau_s), "noise": noise,
+    }
+    return TrialRecord(t=t, start=start, heading_deg=heading, rudder_deg=rudl, rot_deg_min=rot,
+                       speed_kn=sog, cog_deg=cog, lat_deg=lat, lon_deg=lon, heading_sim_deg=seen,
+                       rudder_sim_deg=rud, yaw_rate_sim_deg_s=seen_r, truth=truth)
+
+
+# --------------------------------------------------------------------------- string kernels
+
+_HEX = pa.array([f"{i:02X}" for i in range(256)])
+
+
+def _s(x) -> pa.Array:
+    return x if isinstance(x, pa.Array) else pa.array(x)
+
+
+def _join(*parts, sep: str = "") -> pa.Array:
+    """Element-wise concatenation of string arrays / python str scalars."""
+    return pc.binary_join_element_wise(*parts, sep)
+
+
+def _fixed(x: np.ndarray, decimals: int, int_width: int = 0) -> pa.Array:
+    """Fixed-point decimal strings of ``x`` ("-12.3"), vectorised.
+
+    ``int_width`` left-pads the integer part with zeros (NMEA ddmm / dddmm).
+    """
+    scale = 10 ** decimals
+    v = np.rint(np.asarray(x, dtype=float) * scale).astype(np.int64)
+    neg = v < 0
+    a = np.abs(v)
+    ip = pc.cast(pa.array(a // scale), pa.string())
+    if int_width:
+        ip = pc.utf8_lpad(ip, width=int_width, padding="0")
+    if decimals:
+        fp = pc.utf8_lpad(pc.cast(pa.array(a % scale), pa.string()), width=decimals, padding="0")
+        out = _join(ip, ".", fp)
+    else:
+        out = ip
+    if neg.any():
+        out = pc.if_else(pa.array(neg), _join("-", out), out)
+    return out
+
+
+def _xor_checksum_hex(bodies: pa.Array) -> pa.Array:
+    """NMEA checksum (XOR of the bytes between $ and *) as two upper hex digits."""
+    bodies = pa.array(bodies, type=pa.string()) if not isinstance(bodies, pa.Array) else bodies
+    if isinstance(bodies, pa.ChunkedArray):
+        bodies = bodies.combine_chunks()
+    bodies = pc.cast(bodies, pa.string())
+    n = len(bodies)
+    off = np.frombuffer(bodies.buffers()[1], dtype=np.int32)[bodies.offset:bodies.offset + n + 1]
+    data = np.frombuffer(bodies.buffers()[2], dtype=np.uint8)[:off[-1]]
+    if np.any(np.diff(off) == 0):
+        raise ValueError("empty NMEA body")
+    cs = np.bitwise_xor.reduceat(data, off[:-1].astype(np.int64))
+    return pc.take(_HEX, pa.array(cs.astype(np.int32)))
+
+
+def _sentence(body: pa.Array) -> pa.Array:
+    return _join("$", body, "*", _xor_checksum_hex(body))
+
+
+def _write_atomic(path: Path, data: bytes) -> None:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    with open(tmp, "wb") as fh:
+        fh.write(data)
+    os.replace(tmp, path)
+
+
+def _lines_bytes(lines: pa.Array, eol: str) -> bytes:
+    joined = _join(lines, eol)
+    if isinstance(joined, pa.ChunkedArray):
+        joined = joined.combine_chunks()
+    n = len(joined)
+    off = np.frombuffer(joined.buffers()[1], dtype=np.int32)[joined.offset:joined.offset + n + 1]
+    return joined.buffers()[2].to_pybytes()[off[0]:off[-1]]
+
+
+def _interleave(groups: list[tuple[np.ndarray, pa.Array]]) -> pa.Array:
+    """Merge line arrays by sort key (stable: ties keep the group order)."""
+    keys = np.concatenate([g[0] for g in groups])
+    lines = pa.concat_arrays([pc.cast(g[1], pa.string()) for g in groups])
+    order = np.argsort(keys, kind="stable")
+    return pc.take(lines, pa.array(order))
+
+
+def _fix_indices(rec: TrialRecord) -> np.ndarray:
+    """Samples that carry a 1 Hz fix: the first sample of each whole second."""
+    ms = rec.unix_ms
+    sec = ms // 1000
+    first = np.concatenate([[True], sec[1:] != sec[:-1]])
+    return np.nonzero(first)[0]
+
+
+def _hhmmss(ms: np.ndarray) -> pa.Array:
+    day_ms = np.mod(ms, 86_400_000)
+    hh, mm = day_ms // 3_600_000, (day_ms // 60_000) % 60
+    ss = (day_ms % 60_000) / 1000.0
+    return _join(_fixed(hh, 0, 2), _fixed(mm, 0, 2), _fixed(ss, 2, 2))
+
+
+def _date_parts(ms: np.ndarray):
+    d = ms.astype("datetime64[ms]").astype("datetime64[D]")
+    y = d.astype("datetime64[Y]").astype(int) + 1970
+    mo = d.astype("datetime64[M]").astype(int) % 12 + 1
+    dd = (d - d.astype("datetime64[M]")).astype(int) + 1
+    return y, mo, dd
+
+
+def _latlon_fields(lat: np.ndarray, lon: np.ndarray):
+    def one(x, width):
+        a = np.abs(x)
+        deg = np.floor(a)
+        minutes = np.round((a - deg) * 60.0, 4)
+        carry = minutes >= 60.0
+        deg, minutes = np.where(carry, deg + 1, deg), np.where(carry, 0.0, minutes)
+        return _join(_fixed(deg, 0, width), _fixed(minutes, 4, 2))
+    ns = pc.if_else(pa.array(lat < 0), "S", "N")
+    ew = pc.if_else(pa.array(lon < 0), "W", "E")
+    return one(lat, 2), ns, one(lon, 3), ew
+
+
+def _talk(talkers: dict | None, key: str) -> str:
+    return (talkers or {}).get(key, DEFAULT_TALKERS[key])
+
+
+def _sample_sentences(rec: TrialRecord, talkers: dict | None) -> list[pa.Array]:
+    """HDT, ROT, RSA sentences (with $ and checksum) for every sample."""
+    hdg = _fixed(np.mod(np.round(rec.heading_deg, DECIMALS["heading"]), 360.0), DECIMALS["heading"])
+    hdt = _sentence(_join(_talk(talkers, "HDT") + "HDT", hdg, "T", sep=","))
+    rot = _sentence(_join(_talk(talkers, "ROT") + "ROT", _fixed(rec.rot_deg_min, DECIMALS["rot"]), "A", sep=","))
+    rsa = _sentence(_join(_talk(talkers, "RSA") + "RSA", _fixed(rec.rudder_deg, DECIMALS["rudder"]),
+                          "A,,V", sep=","))
+    return [hdt, rot, rsa]
+
+
+def _fix_sentences(rec: TrialRecord, idx: np.ndarray, talkers: dict | None, *, vtg: bool = True,
+                   zda: bool = False) -> list[pa.Array]:
+    """RMC (+ VTG, + ZDA) sentences at the samples ``idx``."""
+    ms = rec.unix_ms[idx]
+    hms = _hhmmss(ms)
+    y, mo, dd = _date_parts(ms)
+    ddmmyy = _join(_fixed(dd, 0, 2), _fixed(mo, 0, 2), _fixed(y % 100, 0, 2))
+    la, ns, lo, ew = _latlon_fields(rec.lat_deg[idx], rec.lon_deg[idx])
+    sog = _fixed(rec.speed_kn[idx], DECIMALS["speed"])
+    cog = _fixed(np.mod(np.round(rec.cog_deg[idx], 1), 360.0), DECIMALS["cog"])
+    out = [_sentence(_join(_talk(talkers, "RMC") + "RMC", hms, "A", la, ns, lo, ew, sog, cog, ddmmyy,
+                           "", "", "A", sep=","))]
+    if zda:
+        out.append(_sentence(_join(_talk(talkers, "ZDA") + "ZDA", hms, _fixed(dd, 0, 2), _fixed(mo, 0, 2),
+                                   _fixed(y, 0, 4), "00", "00", sep=",")))
+    if vtg:
+        kmh = _fixed(rec.speed_kn[idx] * 1.852, 2)
+        out.append(_sentence(_join(_talk(talkers, "VTG") + "VTG", cog, "T", "", "M", sog, "N", kmh,
+                                   "K", "A", sep=",")))
+    return out
+
+
+def _nmea_lines(rec: TrialRecord, talkers: dict | None, prefix_fn) -> pa.Array:
+    """All lines of a timed NMEA file; ``prefix_fn(idx) -> pa.Array`` gives each line's time prefix."""
+    n = rec.t.size
+    k = np.arange(n)
+    fix = _fix_indices(rec)
+    groups = []
+    samp = _sample_sentences(rec, talkers)
+    pre_all = prefix_fn(k)
+    for j, s in enumerate(samp):
+        groups.append((k * 8 + j, _join(pre_all, s)))
+    pre_fix = pc.take(pre_all, pa.array(fix))
+    for j, s in enumerate(_fix_sentences(rec, fix, talkers)):
+        groups.append((fix * 8 + 3 + j, _join(pre_fix, s)))
+    return _interleave(groups)
+
+
+def _tag_prefix(rec: TrialRecord, tag_time: str):
+    ms = rec.unix_ms
+
+    def fn(idx):
+        m = ms[idx]
+        if tag_time == "ms":
+            tstr = pc.cast(pa.array(m), pa.string())
+        else:
+            tstr = _join(pc.cast(pa.array(m // 1000), pa.string()), ".",
+                         pc.utf8_lpad(pc.cast(pa.array(m % 1000), pa.string()), width=3, padding="0"))
+        body = _join("c:", tstr)
+        return _join("\\", body, "*", _xor_checksum_hex(body), "\\")
+    return fn
+
+
+def _iso(ms: np.ndarray, fmt: str = "%Y-%m-%dT%H:%M:%S") -> pa.Array:
+    """UTC strings with milliseconds ("...:SS.fff") from Unix ms."""
+    return pc.strftime(pa.array(ms.astype("datetime64[ms]")), format=fmt)
+
+
+def write_nmea_tag(path, rec: TrialRecord, *, talkers: dict | None = None, tag_time: str = "s",
+                   eol: str = "\r\n") -> Path:
+    """NMEA 0183 with NMEA-4 TAG blocks (``.nmea``): ``\\c:<unix s.fff>*hh\\$HEHDT,...*hh``.
+
+    HDT, ROT, RSA at every sample; RMC and VTG at 1 Hz. ``tag_time`` "s"
+    (seconds with 3 decimals) or "ms" (integer milliseconds). The TAG checksum
+    covers ``c:<time>``.
+    """
+    if tag_time not in ("s", "ms"):
+        raise ValueError(f"Parameter `tag_time`: 's' or 'ms', got {tag_time!r}")
+    lines = _nmea_lines(rec, talkers, _tag_prefix(rec, tag_time))
+    _write_atomic(Path(path), _lines_bytes(lines, eol))
+    return Path(path)
+
+
+def write_nmea_iso(path, rec: TrialRecord, *, talkers: dict | None = None, eol: str = "\n") -> Path:
+    """NMEA with a leading ISO-8601 UTC time (``.log``): ``2026-03-02T10:00:00.100Z $HEHDT,...*hh``."""
+    ms = rec.unix_ms
+    iso = _join(_iso(ms), "Z ")
+    lines = _nmea_lines(rec, talkers, lambda idx: pc.take(iso, pa.array(idx)))
+    _write_atomic(Path(path), _lines_bytes(lines, eol))
+    return Path(path)
+
+
+def write_nmea_bare(path, rec: TrialRecord, *, talkers: dict | None = None, eol: str = "\r\n") -> Path:
+    """Bare NMEA (``.txt``) timed only by RMC (hhmmss.ss, ddmmyy) and ZDA fixes at 1 Hz.
+
+    At each fix sample: RMC, ZDA, then HDT, ROT, RSA of that sample; the other
+    samples' HDT, ROT, RSA follow until the next fix (ingest spreads them evenly).
+    """
+    n = rec.t.size
+    k = np.arange(n)
+    fix = _fix_indices(rec)
+    groups = [(fix * 8 + j, s) for j, s in enumerate(_fix_sentences(rec, fix, talkers, vtg=False, zda=True))]
+    groups += [(k * 8 + 3 + j, s) for j, s in enumerate(_sample_sentences(rec, talkers))]
+    _write_atomic(Path(path), _lines_bytes(_interleave(groups), eol))
+    return Path(path)
+
+
+def write_canonical_csv(path, rec: TrialRecord) -> Path:
+    """Canonical CSV: ``timestamp,heading_deg,rudder_deg,rot_deg_min,sog_kn`` (ISO UTC, 'Z')."""
+    cols = [_join(_iso(rec.unix_ms), "Z"),
+            _fixed(np.mod(np.round(rec.heading_deg, DECIMALS["heading"]), 360.0), DECIMALS["heading"]),
+            _fixed(rec.rudder_deg, DECIMALS["rudder"]), _fixed(rec.rot_deg_min, DECIMALS["rot"]),
+            _fixed(rec.speed_kn, DECIMALS["speed"])]
+    body = _lines_bytes(_join(*cols, sep=","), "\n")
+    _write_atomic(Path(path), b"timestamp,heading_deg,rudder_deg,rot_deg_min,sog_kn\n" + body)
+    return Path(path)
+
+
+BRIDGELOG_HEADER = "Zeit;Kurs [°];Ruderlage [°];Drehrate [°/min];Fahrt [kn]"
+
+
+def write_bridgelog_eu(path, rec: TrialRecord, *, vessel_name: str = "MS Beispiel") -> Path:
+    """bridgelog_eu export: 2 title lines, header, ``;``, decimal comma, ``DD.MM.YYYY HH:MM:SS,fff``.
+
+    Rudder is written positive = PORT (the value written is -rudder_deg); UTF-8.
+    """
+    def dc(arr):
+        return pc.replace_substring(arr, ".", ",")
+    ts = pc.replace_substring(_iso(rec.unix_ms, "%d.%m.%Y %H:%M:%S"), ".", ",")
+    # the date part also has dots: restore them (only the last "." is the decimal one)
+    ts = pc.replace_substring_regex(ts, r"^(\d\d),(\d\d),(\d{4})", r"\1.\2.\3")
+    cols = [ts,
+            dc(_fixed(np.mod(np.round(rec.heading_deg, DECIMALS["heading"]), 360.0), DECIMALS["heading"])),
+            dc(_fixed(-rec.rudder_deg, DECIMALS["rudder"])), dc(_fixed(rec.rot_deg_min, DECIMALS["rot"])),
+            dc(_fixed(rec.speed_kn, DECIMALS["speed"]))]
+    start = rec.start.strftime("%d.%m.%Y %H:%M:%S")
+    head = (f"Brueckenlogger BL-400 Datenexport\nSchiff: {vessel_name}; Beginn: {start} UTC\n"
+            f"{BRIDGELOG_HEADER}\n").encode("utf-8")
+    _write_atomic(Path(path), head + _lines_bytes(_join(*cols, sep=";"), "\n"))
+    return Path(path)
+
+
+def _toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        return repr(v)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise TypeError(f"cannot write {type(v).__name__} to TOML")
+
+
+def _toml(d: dict, comments: dict | None = None) -> str:
+    lines, tables = [], []
+    for k, v in d.items():
+        if v is None:
+            continue
+        if isinstance(v, dict):
+            tables.append((k, v))
+        else:
+            c = f"  # {comments[k]}" if comments and k in comments else ""
+            lines.append(f"{k} = {_toml_value(v)}{c}")
+    for name, tab in tables:
+        items = {k: v for k, v in tab.items() if v is not None}
+        if items:
+            lines.append("")
+            lines.append(f"[{name}]")
+            lines.extend(f"{k} = {_toml_value(v)}" for k, v in items.items())
+    return "\n".join(lines) + "\n"
+
+
+def write_vessel_toml(path, vessel: dict, *, header: str | None = None) -> Path:
+    """vessel.toml (keys of DESIGN.md §3; nested dicts become tables, None is omitted)."""
+    text = (f"# {header}\n" if header else "") + _toml(vessel)
+    _write_atomic(Path(path), text.encode("utf-8"))
+    return Path(path)
+
+
+def write_sidecar(path, meta: dict) -> Path:
+    """Trial sidecar ``<trial_id>.toml`` (keys of pipeline.vessel.TrialMeta)."""
+    _write_atomic(Path(path), _toml(meta).encode("utf-8"))
+    return Path(path)
+
+
+WRITERS = {
+    "nmea_tag": (write_nmea_tag, "nmea"),
+    "nmea_iso": (write_nmea_iso, "log"),
+    "nmea_bare": (write_nmea_bare, "txt"),
+    "csv": (write_canonical_csv, "csv"),
+    "bridgelog_eu": (write_bridgelog_eu, "csv"),
+}
