@@ -1,0 +1,218 @@
+"""Rerun traces: write a synthetic zigzag trial, read it back with RrdReader."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from pipeline import traces
+from pipeline.physics.zigzag import LinearNomoto, simulate_zigzag
+from pipeline.vessel import Vessel
+
+# The "measured" trial: a 10/10 zigzag of K = 0.08 1/s, T = 40 s at 0.5 s.
+K, T = 0.08, 40.0
+
+
+@pytest.fixture(scope="module")
+def trial():
+    sim = simulate_zigzag(LinearNomoto(K, T), 10.0)
+    rng = np.random.default_rng(4)
+    start = pd.Timestamp("2026-03-02T10:00:00Z")
+    frame = pd.DataFrame({
+        "t": sim.t,
+        "timestamp": start + pd.to_timedelta(sim.t, unit="s"),
+        "heading_deg": sim.heading_deg + rng.normal(0.0, 0.05, sim.t.size),
+        "rudder_deg": sim.rudder_deg,
+        "yaw_rate_deg_s": sim.yaw_rate_deg_s,
+        "speed_mps": np.nan,
+    })
+    # the models' simulations: the exact plant and a slightly different one
+    other = simulate_zigzag(LinearNomoto(0.9 * K, 1.1 * T), 10.0)
+    n = sim.t.size
+    simulations = {
+        "exact_match": sim.heading_deg,
+        "journee_quick": np.interp(sim.t, other.t, other.heading_deg),
+        "output_error": sim.heading_deg + 0.2,
+        "gap_extended": sim.heading_deg - 0.1,
+    }
+    periods = [{"reversal": i + 1, "t_execute_s": te, "t_trigger_s": tt,
+                "t_max_s": tt + 10.0, "overshoot_deg": 3.0}
+               for i, (te, tt) in enumerate(zip(sim.execute_times_s, sim.trigger_times_s))]
+    detection = SimpleNamespace(kind="zigzag", rudder_nominal_deg=10.0, trigger_nominal_deg=10.0,
+                                first_side=1, psi0_deg=sim.psi0_deg, periods=periods,
+                                warnings=["derived yaw rate"])
+    vessel = Vessel(id="v_test", name="MV Test", hull_form="cargo", lpp_m=120.0, beam_m=20.0,
+                    draught_m=7.0, block_coefficient=0.72, speed_kn=14.0, rudder_area_m2=18.0)
+    kt_rows = [{"method": "exact_match", "K": K, "T": T, "delta_r": 0.0, "status": "ok"},
+               {"method": "journee_quick", "K": 0.9 * K, "T": 1.1 * T, "delta_r": 0.0, "status": "ok"},
+               {"method": "output_error", "K": None, "T": None, "delta_r": None,
+                "status": "failed", "reason": "did not converge"}]
+    events = [(te, "info", f"execute {i + 1}") for i, te in enumerate(sim.execute_times_s)]
+    events += [(250.0, "warning", "derived yaw rate"), (None, "error", "period 9 rejected")]
+    assert all(len(v) == n for v in simulations.values())
+    return SimpleNamespace(sim=sim, frame=frame, simulations=simulations, detection=detection,
+                           vessel=vessel, kt_rows=kt_rows, events=events)
+
+
+@pytest.fixture(scope="module")
+def written(trial, tmp_path_factory):
+    out = tmp_path_factory.mktemp("out")
+    path = traces.trace_path(out, trial.vessel.id, "zz_001")
+    result = traces.write_trace(path, vessel=trial.vessel, trial_id="zz_001", frame=trial.frame,
+                                detection=trial.detection, kt_rows=trial.kt_rows,
+                                simulations=trial.simulations, events=trial.events,
+                                gap={"base_rms_deg": 0.8, "extended_rms_deg": 0.1},
+                                properties={"trial_date": "2026-03-02", "kind": "zigzag 10/10"})
+    return SimpleNamespace(path=result, out=out, data=traces.read_trace(result))
+
+
+def test_trace_path_layout(tmp_path):
+    assert traces.trace_path(tmp_path, "v1", "t9") == tmp_path / "traces" / "v1" / "t9.rrd"
+
+
+def test_file_written_atomically(written):
+    assert written.path == written.out / "traces" / "v_test" / "zz_001.rrd"
+    assert written.path.stat().st_size > 0
+    assert [p.name for p in written.path.parent.iterdir()] == ["zz_001.rrd"]  # no temp file left
+
+
+def test_entity_paths(written, trial):
+    expected = {"heading/measured", "rudder/measured", "yaw_rate/measured", "rudder/execute",
+                "heading/trigger_plus", "heading/trigger_minus", "heading/overshoot",
+                "events", "properties"}
+    expected |= {f"heading/{m}" for m in trial.simulations}
+    expected |= {f"residual/{m}" for m in trial.simulations}
+    assert expected <= set(written.data)
+    assert "speed/measured" not in written.data  # speed is all NaN: not logged
+    from rerun.chunk import RrdReader
+
+    reader = RrdReader(str(written.path))
+    (store,) = reader.recordings()
+    assert store.recording_id == traces.recording_id("zz_001")  # deterministic per trial
+    assert store.application_id == "seatrial"
+    assert {"/" + p for p in expected} <= set(reader.store().schema().entity_paths())
+
+
+def test_blueprint_has_the_views(written):
+    from rerun.chunk import RrdReader
+
+    reader = RrdReader(str(written.path))
+    (bp,) = reader.blueprints()
+    paths = reader.store(store=bp).schema().entity_paths()
+    views = [p for p in paths if p.startswith("/view/") and p.count("/") == 2]
+    assert len(views) == 6  # heading, rudder, yaw rate, residual, text log, document
+
+
+def test_series_equal_frame(written, trial):
+    d, f = written.data, trial.frame
+    n = len(f)
+    for entity, col in (("heading/measured", "heading_deg"), ("rudder/measured", "rudder_deg"),
+                        ("yaw_rate/measured", "yaw_rate_deg_s")):
+        e = d[entity]
+        assert e["time"].size == e["values"].size == n
+        # time is stored in integer nanoseconds: equal to 1 ns
+        np.testing.assert_allclose(e["time"], f["t"], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(e["values"], f[col], rtol=0, atol=1e-12)  # float64 round trip
+    utc = d["heading/measured"]["utc"]
+    np.testing.assert_array_equal(utc, f["timestamp"].dt.tz_convert(None).to_numpy("datetime64[ns]"))
+
+
+def test_simulations_and_residuals(written, trial):
+    measured = trial.frame["heading_deg"].to_numpy()
+    for model, sim in trial.simulations.items():
+        np.testing.assert_allclose(written.data[f"heading/{model}"]["values"], sim, rtol=0, atol=1e-12)
+        res = written.data[f"residual/{model}"]
+        assert res["values"].size == measured.size
+        np.testing.assert_allclose(res["values"], measured - sim, rtol=0, atol=1e-12)
+    names = written.data["heading/exact_match"]["static"]["SeriesLines:names"]
+    assert names == ["exact_match"]
+
+
+def test_markers_and_trigger_lines(written, trial):
+    ex = written.data["rudder/execute"]
+    np.testing.assert_allclose(ex["time"], trial.sim.execute_times_s, atol=1e-9)
+    np.testing.assert_allclose(ex["values"], np.interp(ex["time"], trial.frame["t"], trial.frame["rudder_deg"]))
+    assert written.data["rudder/execute"]["static"]["SeriesPoints:names"] == ["execute"]
+    for entity, value in (("heading/trigger_plus", 10.0), ("heading/trigger_minus", -10.0)):
+        np.testing.assert_allclose(written.data[entity]["values"], trial.sim.psi0_deg + value)
+        # float seconds are stored as integer ns (truncated): equal to 1 ns
+        np.testing.assert_allclose(written.data[entity]["time"],
+                                   trial.frame["t"].iloc[[0, -1]], rtol=0, atol=1e-9)
+
+
+def test_text_log_and_document(written, trial):
+    ev = written.data["events"]
+    assert len(ev["text"]) == len(trial.events)
+    assert {e[2] for e in trial.events} == set(ev["text"])
+    assert np.all(np.diff(ev["time"]) >= 0)
+    levels = dict(zip(ev["text"], ev["level"]))
+    assert levels["execute 1"] == "INFO" and levels["derived yaw rate"] == "WARN"
+    assert levels["period 9 rejected"] == "ERROR"
+    assert ev["time"][ev["text"].index("period 9 rejected")] == 0.0  # no time: first sample
+    (doc,) = written.data["properties"]["text"]
+    for needle in ("# Trial zz_001", "MV Test", "| hull_form | cargo |", "2026-03-02",
+                   "| exact_match | 0.08 | 40 | 0 | ok |", "did not converge",
+                   "extended_rms_deg", "derived yaw rate"):
+        assert needle in doc
+
+
+def test_without_detection_and_models(tmp_path, trial):
+    path = traces.write_trace(tmp_path / "r.rrd", vessel=trial.vessel, trial_id="rej",
+                              frame=trial.frame[["t", "heading_deg"]], events=[(None, "error", "rejected")])
+    d = traces.read_trace(path)
+    assert set(d) == {"heading/measured", "events", "properties"}
+    assert d["events"]["text"] == ["rejected"]
+
+
+def test_bad_simulation_length_names_parameter(tmp_path, trial):
+    with pytest.raises(ValueError, match="`simulations`.*'short'"):
+        traces.write_trace(tmp_path / "x.rrd", vessel=trial.vessel, trial_id="x", frame=trial.frame,
+                           simulations={"short": np.zeros(3)})
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_failure_leaves_no_file(tmp_path, trial, monkeypatch):
+    def boom(*a, **k):
+        raise RuntimeError("boom")
+
+    monkeypatch.setattr(traces, "_properties_markdown", boom)
+    with pytest.raises(RuntimeError, match="boom"):
+        traces.write_trace(tmp_path / "x.rrd", vessel=trial.vessel, trial_id="x", frame=trial.frame)
+    assert list(tmp_path.iterdir()) == []  # neither the final name nor the temp file
+
+
+@pytest.mark.parametrize("policy, imo_pass, gap_large, warnings, expected", [
+    ("none", False, True, ["w"], False),
+    ("all", True, False, [], True),
+    ("flagged", True, False, [], False),
+    ("flagged", None, None, [], False),  # not assessed is not a failure
+    ("flagged", False, False, [], True),
+    ("flagged", True, True, [], True),
+    ("flagged", True, False, ["derived yaw rate"], True),
+    ("flagged", True, False, 2, True),
+])
+def test_should_trace(policy, imo_pass, gap_large, warnings, expected):
+    assert traces.should_trace(policy, imo_pass=imo_pass, gap_large=gap_large,
+                               warnings=warnings) is expected
+
+
+def test_should_trace_rejects_unknown_policy():
+    with pytest.raises(ValueError, match="`policy`.*'some'"):
+        traces.should_trace("some", imo_pass=True, gap_large=False, warnings=[])
+
+
+def test_viewer_command_and_no_display(tmp_path):
+    f = tmp_path / "a.rrd"
+    f.write_bytes(b"")
+    cmd = traces.viewer_command(f)
+    assert cmd[-1] == str(f)
+    assert Path(cmd[0]).name.startswith("rerun") or cmd[1:3] == ["-m", "rerun_cli"]
+    if traces.sys.platform.startswith("linux"):
+        with pytest.raises(traces.ViewerUnavailableError, match="no display"):
+            traces.open_viewer(f, env={})
+    with pytest.raises(FileNotFoundError):
+        traces.open_viewer(tmp_path / "missing.rrd", env={})
