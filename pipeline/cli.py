@@ -1,0 +1,181 @@
+"""The ``seatrial`` command line (Typer). Wiring only: stages do the work.
+
+Exit codes: 0 ok; 1 fatal (archive missing, database locked, bad arguments of
+a known kind); 2 usage error (Typer); 3 with ``--strict`` when any file was rejected.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from pipeline.errors import SeatrialError
+
+app = typer.Typer(add_completion=False, no_args_is_help=True,
+                  help="seatrial: sea-trial archives -> Nomoto K/T, Hasegawa's J, IMO checks, model gaps.")
+
+OUT_OPT = typer.Option(Path("out"), "--out", "-o", help="Output folder (fleet.duckdb, normalized/, traces/).")
+
+
+def _fatal(msg: str) -> None:
+    typer.echo(f"error: {msg}", err=True)
+    raise typer.Exit(1)
+
+
+def _console():
+    from rich.console import Console
+
+    return Console(width=max(100, Console().width))
+
+
+@app.command()
+def run(archive: Path = typer.Argument(..., help="Archive folder: ARCHIVE/<vessel_id>/vessel.toml + trial logs."),
+        out: Path = OUT_OPT,
+        executor: str = typer.Option("local", "--executor", "-e", help="local | dask | serial"),
+        scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler tcp://HOST:PORT"),
+        workers: Optional[int] = typer.Option(None, "--workers", "-w", help="Worker processes (default: cores)."),
+        traces: str = typer.Option("flagged", "--traces", help="none | flagged | all"),
+        gaps: bool = typer.Option(True, "--gaps/--no-gaps", help="Run the model-gap workflow."),
+        progress: bool = typer.Option(True, "--progress/--no-progress", help="Show a progress bar."),
+        strict: bool = typer.Option(False, "--strict", help="Exit 3 when any file was rejected."),
+        quiet: bool = typer.Option(False, "--quiet", "-q", help="Print only the one-line result.")):
+    """Ingest new trial logs, analyse them, write out/fleet.duckdb and traces."""
+    from pipeline import runner
+
+    if traces not in ("none", "flagged", "all"):
+        raise typer.BadParameter("must be none, flagged or all", param_hint="--traces")
+    if executor not in ("local", "dask", "serial"):
+        raise typer.BadParameter("must be local, dask or serial", param_hint="--executor")
+    bar = None
+    if progress and not quiet:
+        from rich.progress import Progress
+
+        bar = Progress(transient=True)
+        tasks = {}
+
+        def on_progress(kind, done, total):
+            if kind not in tasks:
+                tasks[kind] = bar.add_task(kind, total=total)
+            bar.update(tasks[kind], completed=done)
+    else:
+        on_progress = None
+    opts = runner.RunOptions(archive=archive, out=out, executor=executor, workers=workers,
+                             scheduler=scheduler, traces=traces, gaps=gaps, progress=on_progress)
+    try:
+        if bar is not None:
+            with bar:
+                summary = runner.run(opts)
+        else:
+            summary = runner.run(opts)
+    except SeatrialError as exc:
+        _fatal(str(exc))
+    from pipeline import render
+
+    if not quiet:
+        render.print_run(_console(), summary)
+    else:
+        typer.echo(render.one_line(summary))
+    if strict and summary.rejected:
+        raise typer.Exit(3)
+
+
+@app.command()
+def simulate(out: Path = typer.Argument(..., help="Folder to write a synthetic fleet archive into."),
+             vessels: int = typer.Option(4, "--vessels", help="Number of vessels."),
+             trials: int = typer.Option(5, "--trials", help="Trials per vessel."),
+             seed: int = typer.Option(0, "--seed", help="Random seed (the archive is deterministic)."),
+             rate_hz: float = typer.Option(10.0, "--rate-hz", help="Logger sample rate [Hz]."),
+             duration_s: Optional[float] = typer.Option(None, "--duration-s", help="Pad each trial to this length [s].")):
+    """Write a synthetic fleet archive with known K, T and effects."""
+    from pipeline.simulate import simulate_fleet
+
+    truth = simulate_fleet(out, vessels, trials, seed, rate_hz=rate_hz, duration_s=duration_s)
+    typer.echo(f"wrote {len(truth)} trials of {vessels} vessels to {out}")
+
+
+@app.command()
+def charts(out: Path = typer.Option(Path("out/charts"), "--out", "-o", help="Folder for PNGs and tables.")):
+    """Regenerate Journée's Figures 4–7 and the C1–C5 tables by simulation."""
+    from pipeline.charts import make_charts
+
+    res = make_charts(out)
+    for k, v in (res.items() if isinstance(res, dict) else []):
+        if not hasattr(v, "shape"):
+            typer.echo(f"{k}: {v}")
+    typer.echo(f"charts written to {out}")
+
+
+@app.command()
+def query(name: Optional[str] = typer.Argument(None, help="Named query (see --list)."),
+          out: Path = OUT_OPT,
+          fmt: str = typer.Option("table", "--format", "-f", help="table | csv | json"),
+          list_: bool = typer.Option(False, "--list", "-l", help="List the named queries.")):
+    """Run a named SQL query from sql/queries/ against out/fleet.duckdb."""
+    from pipeline import queries
+
+    if list_ or name is None:
+        for qname, desc in queries.list_queries():
+            typer.echo(f"{qname:28s} {desc}")
+        return
+    if fmt not in ("table", "csv", "json"):
+        raise typer.BadParameter("must be table, csv or json", param_hint="--format")
+    try:
+        df = queries.run_query(name, out)
+    except SeatrialError as exc:
+        _fatal(str(exc))
+    if fmt == "csv":
+        typer.echo(df.to_csv(index=False), nl=False)
+    elif fmt == "json":
+        typer.echo(df.to_json(orient="records", date_format="iso", indent=1))
+    else:
+        from pipeline import render
+
+        render.print_frame(_console(), df, title=name)
+
+
+@app.command()
+def show(trial_id: str = typer.Argument(..., help="Trial id (file stem)."),
+         out: Path = OUT_OPT,
+         print_only: bool = typer.Option(False, "--print", help="Print the .rrd path only.")):
+    """Open the rerun viewer on a trial's trace."""
+    from pipeline import queries
+
+    try:
+        path = queries.trace_for(trial_id, out)
+    except SeatrialError as exc:
+        _fatal(str(exc))
+    if print_only:
+        typer.echo(str(path))
+        return
+    from pipeline.traces import open_viewer
+
+    try:
+        open_viewer(path)
+    except SeatrialError as exc:
+        _fatal(str(exc))
+
+
+@app.command()
+def gaps(out: Path = OUT_OPT,
+         vessel: Optional[str] = typer.Option(None, "--vessel", help="Only this vessel."),
+         traces: str = typer.Option("flagged", "--traces", help="none | flagged | all")):
+    """Run the model-gap workflow on the stored trials and print its narrative."""
+    from pipeline import render, runner
+
+    try:
+        summary = runner.run_gaps(out, vessel=vessel, traces=traces)
+    except SeatrialError as exc:
+        _fatal(str(exc))
+    render.print_gaps(_console(), summary)
+
+
+def main() -> None:
+    app()
+
+
+if __name__ == "__main__":
+    main()

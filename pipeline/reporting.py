@@ -1,0 +1,106 @@
+"""Turning results into what people read: trace inputs and the run summary.
+
+No physics here: the model simulations for traces call pipeline.physics.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from pipeline.physics.nomoto import simulate_heading
+
+
+def uniform_grid(frame: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
+    """A uniform time grid over the frame and the rudder interpolated on it."""
+    t = frame["t"].to_numpy(float)
+    dt = float(np.median(np.diff(t))) if len(t) > 1 else 1.0
+    n = int(round((t[-1] - t[0]) / dt)) + 1
+    tu = t[0] + np.arange(n) * dt
+    return tu, np.interp(tu, t, frame["rudder_deg"].to_numpy(float))
+
+
+def model_headings(frame: pd.DataFrame, kt_rows) -> dict[str, np.ndarray]:
+    """Heading of each identified model (status ok) driven by the measured rudder,
+    sampled at the frame's instants [deg]."""
+    t = frame["t"].to_numpy(float)
+    psi_m = frame["heading_deg"].to_numpy(float)
+    r_m = frame["yaw_rate_deg_s"].to_numpy(float)
+    tu, du = uniform_grid(frame)
+    out = {}
+    for row in kt_rows:
+        K, T = row.get("K"), row.get("T")
+        if row.get("status") != "ok" or K is None or T is None or not (T > 0) or not np.isfinite(K):
+            continue
+        dr = row.get("delta_r") or 0.0
+        psi, _ = simulate_heading(tu, du, float(K), float(T), float(dr),
+                                  r0_deg_s=float(r_m[0]) if np.isfinite(r_m[0]) else 0.0,
+                                  psi0_deg=float(psi_m[0]))
+        out[row["method"]] = np.interp(t, tu, psi)
+    return out
+
+
+def trial_events(detection, warnings) -> list[tuple[float, str, str]]:
+    ev = []
+    for p in getattr(detection, "periods", None) or []:
+        te = p.get("t_execute_s", p.get("t2_s"))
+        if te is not None and np.isfinite(te):
+            ev.append((float(te), "INFO", f"execute {p.get('reversal', '')}: rudder ordered"))
+        tm = p.get("t_max_s")
+        ov = p.get("overshoot_deg", p.get("imo_overshoot_deg"))
+        if tm is not None and ov is not None and np.isfinite(tm):
+            ev.append((float(tm), "INFO", f"overshoot {p.get('reversal', '')}: {ov:.2f} deg"))
+    for w in warnings or []:
+        ev.append((0.0, "WARN", str(w)))
+    for w in getattr(detection, "warnings", None) or []:
+        ev.append((0.0, "WARN", str(w)))
+    return sorted(ev, key=lambda e: e[0])
+
+
+def trace_inputs(vessel, trial_id, frame, detection, kt_rows, gap_report, flags) -> dict:
+    sims = model_headings(frame, kt_rows)
+    gap_sims = (getattr(gap_report, "simulations", None) or {}).get(trial_id) if gap_report else None
+    if gap_sims:
+        for name, arr in gap_sims.items():
+            arr = np.asarray(arr, float)
+            if arr.shape == (len(frame),):
+                sims[f"gap_{name}"] = arr
+    props = {"trial_id": trial_id, "vessel": vessel.name, "hull_form": vessel.hull_form,
+             "lpp_m": vessel.lpp_m, "speed_kn": vessel.speed_kn,
+             "kind": getattr(detection, "kind", None), "imo_pass": flags.get("imo_pass")}
+    return dict(vessel=vessel, trial_id=trial_id, frame=frame, detection=detection,
+                kt_rows=list(kt_rows), simulations=sims,
+                events=trial_events(detection, flags.get("warnings")), properties=props)
+
+
+# ------------------------------------------------------------------ run summary
+
+def _df(con, sql: str, params=None) -> pd.DataFrame:
+    try:
+        return con.execute(sql, params or []).df()
+    except Exception:  # a table of a later stage may not exist yet
+        return pd.DataFrame()
+
+
+def summary_frames(con) -> dict[str, pd.DataFrame]:
+    """The data of the end-of-run summary, per vessel and per trial."""
+    out = {}
+    out["vessels"] = _df(con, """
+        SELECT v.vessel_id, v.hull_form, v.lpp_m,
+               count(t.trial_id) FILTER (WHERE t.in_archive) AS trials,
+               count(t.trial_id) FILTER (WHERE t.kind = 'zigzag' AND t.in_archive) AS zigzags,
+               (SELECT count(*) FROM files f WHERE f.vessel_id = v.vessel_id AND f.status = 'rejected') AS rejected
+        FROM vessels v LEFT JOIN trials t USING (vessel_id)
+        GROUP BY ALL ORDER BY v.vessel_id""")
+    out["kt"] = _df(con, """
+        SELECT k.vessel_id, k.trial_id, t.rudder_nominal_deg AS d, t.first_side, k.method,
+               k.K, k.T, k.K_prime, k.T_prime, k.delta_r, k.status,
+               c.imo_pass
+        FROM kt_estimates k JOIN trials t USING (trial_id)
+        LEFT JOIN zigzag_characteristics c USING (trial_id)
+        WHERE t.in_archive ORDER BY k.vessel_id, k.trial_id, k.method""")
+    out["lambda"] = _df(con, """SELECT * FROM weighting_factors ORDER BY vessel_id, "constraint" """)
+    out["criterion"] = _df(con, """SELECT vessel_id, scope, "constraint", J, J_course, J_rudder, J_rate, kp, kd
+        FROM criterion WHERE trial_id IS NULL ORDER BY vessel_id, scope, "constraint" """)
+    out["rejects"] = _df(con, "SELECT path, reason FROM files WHERE status = 'rejected' ORDER BY path")
+    return out

@@ -1,0 +1,250 @@
+"""What runs on a worker (a local process or a Dask worker).
+
+``process_trials(batch)``: per trial ingest -> normalized Parquet -> detect ->
+identify -> record criterion. ``process_vessel(job)``: the vessel-level steps
+(predicted J, model gaps) and the rerun traces. Both return plain rows; neither
+touches DuckDB (the driver is the single writer). Any failure of one trial is
+caught and becomes a recorded status: one bad file never stops the batch.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+import traceback
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from pipeline.errors import SeatrialError, TrialDataError
+from pipeline.vessel import TrialMeta, Vessel
+
+
+@dataclass(frozen=True)
+class TrialJob:
+    path: str            # absolute path of the raw file
+    rel_path: str        # relative to the archive (ledger key)
+    vessel_id: str
+    trial_id: str
+    vessel: Vessel | None  # None when vessel.toml is missing/invalid
+    vessel_error: str | None
+    meta: TrialMeta
+    meta_error: str | None
+    out_dir: str
+    formats_dir: str
+    file_row: dict       # sha256, size, mtime_ns, config_hash … (filled by the driver)
+    reject: str | None = None  # a reason decided by the driver (duplicate id, unsupported …)
+
+
+@dataclass
+class TrialResult:
+    file_row: dict
+    trial_row: dict | None = None
+    tables: dict[str, list[dict]] = field(default_factory=dict)
+    detection: object | None = None
+    timings: dict[str, float] = field(default_factory=dict)
+
+
+def normalized_rel_path(vessel_id: str, trial_id: str) -> str:
+    return f"normalized/vessel_id={vessel_id}/trial_id={trial_id}.parquet"
+
+
+def write_parquet_atomic(frame: pd.DataFrame, path: Path) -> None:
+    """Write to ``<path>.tmp-<pid>`` then rename: a partial file is never visible."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    pq.write_table(pa.Table.from_pandas(frame, preserve_index=False), tmp, compression="zstd")
+    os.replace(tmp, path)
+
+
+def _reject(job: TrialJob, reason: str, lines_total=None, lines_bad=None) -> TrialResult:
+    row = dict(job.file_row, status="rejected", reason=reason,
+               lines_total=lines_total, lines_bad=lines_bad, warnings=None)
+    return TrialResult(file_row=row)
+
+
+def _side_name(side) -> str | None:
+    if side in (1, "starboard", "stbd"):
+        return "starboard"
+    if side in (-1, "port"):
+        return "port"
+    return None
+
+
+def process_trial(job: TrialJob) -> TrialResult:
+    from pipeline import criterion, detect, identify
+    from pipeline.ingest import ingest_file
+
+    if job.reject:
+        return _reject(job, job.reject)
+    if job.vessel is None:
+        return _reject(job, job.vessel_error or "invalid_vessel_toml: vessel.toml missing or invalid")
+    if job.meta_error:
+        return _reject(job, job.meta_error)
+    timings = {}
+    t0 = time.perf_counter()
+    try:
+        res = ingest_file(Path(job.path), job.vessel, job.meta, Path(job.formats_dir))
+    except TrialDataError as exc:
+        return _reject(job, f"{exc.reason}: {exc}")
+    except (OSError, SeatrialError, ValueError) as exc:
+        return _reject(job, f"io_error: {job.rel_path}: {exc}")
+    timings["ingest"] = time.perf_counter() - t0
+    frame = res.frame
+    norm_rel = normalized_rel_path(job.vessel_id, job.trial_id)
+    t1 = time.perf_counter()
+    write_parquet_atomic(frame, Path(job.out_dir) / norm_rel)
+    timings["parquet"] = time.perf_counter() - t1
+    warnings = list(res.warnings)
+    tables: dict[str, list[dict]] = {}
+    ids = {"vessel_id": job.vessel_id, "trial_id": job.trial_id}
+    det = None
+    t2 = time.perf_counter()
+    try:
+        det = detect.detect_trial(frame, job.vessel, job.meta)
+        warnings += list(det.warnings)
+        tables["zigzag_periods"] = [dict(r, **ids) for r in det.periods]
+        if det.characteristics is not None:
+            tables["zigzag_characteristics"] = [dict(det.characteristics, **ids)]
+    except Exception as exc:  # recorded, the trial stays ingested
+        warnings.append(f"detect failed: {type(exc).__name__}: {exc}")
+    timings["detect"] = time.perf_counter() - t2
+    t3 = time.perf_counter()
+    if det is not None and det.kind == "zigzag":
+        try:
+            tables["kt_estimates"] = [dict(r, **ids) for r in identify.identify_trial(frame, det, job.vessel)]
+        except Exception as exc:
+            warnings.append(f"identify failed: {type(exc).__name__}: {exc}")
+            tables["kt_estimates"] = [dict(ids, method=m, status="failed",
+                                           reason=f"{type(exc).__name__}: {exc}")
+                                      for m in ("journee_quick", "exact_match", "output_error")]
+    timings["identify"] = time.perf_counter() - t3
+    t4 = time.perf_counter()
+    if det is not None:
+        try:
+            tables["criterion"] = [dict(r, **ids) for r in criterion.record_criterion(frame, det, job.vessel)]
+        except Exception as exc:
+            warnings.append(f"criterion failed: {type(exc).__name__}: {exc}")
+    timings["criterion"] = time.perf_counter() - t4
+    dt = frame["t"].diff().median()
+    trial_row = {
+        **ids, "path": job.rel_path, "kind": det.kind if det is not None else "other",
+        "start_time": frame["timestamp"].iloc[0], "duration_s": float(frame["t"].iloc[-1]),
+        "sample_rate_hz": float(res.sample_rate_hz or (1.0 / dt if dt > 0 else 0.0)),
+        "n_samples": int(len(frame)), "source_format": res.source_format,
+        "rudder_nominal_deg": getattr(det, "rudder_nominal_deg", None),
+        "trigger_nominal_deg": getattr(det, "trigger_nominal_deg", None),
+        "first_side": _side_name(getattr(det, "first_side", None)),
+        "trial_date": job.meta.date, "in_archive": True, "normalized_path": norm_rel,
+        "trace_path": None, "warnings": "; ".join(warnings) or None,
+    }
+    file_row = dict(job.file_row, status="ingested", reason=None, lines_total=res.lines_total,
+                    lines_bad=res.lines_bad, warnings="; ".join(warnings) or None)
+    return TrialResult(file_row=file_row, trial_row=trial_row, tables=tables, detection=det,
+                       timings=timings)
+
+
+def process_trials(batch: list[TrialJob]) -> list[TrialResult]:
+    """Run ``process_trial`` on each job; an unexpected error rejects that file only."""
+    out = []
+    for job in batch:
+        try:
+            out.append(process_trial(job))
+        except Exception as exc:
+            tb = traceback.format_exception_only(type(exc), exc)[-1].strip()
+            out.append(_reject(job, f"internal_error: {job.rel_path}: {tb}"))
+    return out
+
+
+# ---------------------------------------------------------------- vessel level
+
+@dataclass(frozen=True)
+class VesselJob:
+    vessel: Vessel
+    out_dir: str
+    trials: tuple   # ((trial_id, normalized_rel_path, kt_rows, changed: bool, trace_policy_flags), ...)
+    trace_policy: str = "flagged"
+    run_gaps: bool = True
+
+
+@dataclass
+class VesselResult:
+    vessel_id: str
+    tables: dict[str, list[dict]] = field(default_factory=dict)
+    narrative: str = ""
+    traces: dict[str, str] = field(default_factory=dict)  # trial_id -> trace rel path
+    warnings: list[str] = field(default_factory=list)
+    timings: dict[str, float] = field(default_factory=dict)
+
+
+def process_vessel(job: VesselJob) -> VesselResult:
+    from pipeline import criterion, detect
+
+    vessel = job.vessel
+    out = VesselResult(vessel_id=vessel.id)
+    frames, dets, kt = {}, {}, {}
+    for trial_id, rel, kt_rows, _changed, _flags in job.trials:
+        try:
+            frames[trial_id] = pd.read_parquet(Path(job.out_dir) / rel)
+            dets[trial_id] = detect.detect_trial(frames[trial_id], vessel, TrialMeta())
+        except Exception as exc:
+            out.warnings.append(f"{trial_id}: cannot reload for vessel-level steps: {exc}")
+        kt[trial_id] = list(kt_rows)
+    t0 = time.perf_counter()
+    all_kt = [r for rows in kt.values() for r in rows]
+    try:
+        out.tables["criterion"] = [dict(r, vessel_id=vessel.id) for r in criterion.vessel_criterion(vessel, all_kt)]
+        out.tables["weighting_factors"] = [dict(r, vessel_id=vessel.id) for r in criterion.weighting_factors(vessel)]
+    except Exception as exc:
+        out.warnings.append(f"criterion failed: {type(exc).__name__}: {exc}")
+    out.timings["vessel_criterion"] = time.perf_counter() - t0
+    gap_report = None
+    if job.run_gaps:
+        t1 = time.perf_counter()
+        try:
+            from pipeline import gaps
+
+            zz = [(tid, frames[tid], dets[tid]) for tid in frames if dets[tid].kind == "zigzag"]
+            if zz:
+                gap_report = gaps.vessel_gaps(vessel, zz)
+                out.tables["model_gaps"] = [dict(r, vessel_id=vessel.id) for r in gap_report.rows]
+                out.narrative = gap_report.narrative
+        except Exception as exc:
+            out.warnings.append(f"model gaps failed: {type(exc).__name__}: {exc}")
+        out.timings["gaps"] = time.perf_counter() - t1
+    t2 = time.perf_counter()
+    if job.trace_policy != "none":
+        from pipeline import traces
+
+        for trial_id, rel, kt_rows, changed, flags in job.trials:
+            if trial_id not in frames:
+                continue
+            gap_large = bool(gap_report is not None and _gap_large(gap_report, trial_id))
+            if not traces.should_trace(job.trace_policy, imo_pass=flags.get("imo_pass", True),
+                                       gap_large=gap_large, warnings=flags.get("warnings", [])):
+                continue
+            path = traces.trace_path(Path(job.out_dir), vessel.id, trial_id)
+            if not changed and path.exists() and not gap_large:
+                out.traces[trial_id] = str(path.relative_to(job.out_dir))
+                continue
+            try:
+                from pipeline.reporting import trace_inputs
+
+                kwargs = trace_inputs(vessel, trial_id, frames[trial_id], dets[trial_id], kt[trial_id],
+                                      gap_report, flags)
+                traces.write_trace(path, **kwargs)
+                out.traces[trial_id] = str(path.relative_to(job.out_dir))
+            except Exception as exc:
+                out.warnings.append(f"{trial_id}: trace failed: {type(exc).__name__}: {exc}")
+    out.timings["traces"] = time.perf_counter() - t2
+    return out
+
+
+def _gap_large(report, trial_id: str, threshold_deg: float = 1.0) -> bool:
+    for row in getattr(report, "rows", []):
+        if row.get("trial_id") == trial_id and (row.get("gap_after_deg") or 0) > threshold_deg:
+            return True
+    return False

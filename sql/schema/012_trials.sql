@@ -1,0 +1,20 @@
+-- One row per ingested trial record.
+CREATE TABLE IF NOT EXISTS trials (
+    trial_id             VARCHAR PRIMARY KEY,
+    vessel_id            VARCHAR NOT NULL,
+    path                 VARCHAR NOT NULL,   -- source file, relative to the archive
+    kind                 VARCHAR NOT NULL,   -- zigzag | course_keeping | other
+    start_time           TIMESTAMPTZ,        -- UTC of the first sample
+    duration_s           DOUBLE NOT NULL,    -- [s]
+    sample_rate_hz       DOUBLE NOT NULL,    -- [Hz]
+    n_samples            BIGINT NOT NULL,
+    source_format        VARCHAR NOT NULL,
+    rudder_nominal_deg   DOUBLE,             -- nominal zigzag rudder angle [deg]
+    trigger_nominal_deg  DOUBLE,             -- nominal heading trigger [deg]
+    first_side           VARCHAR,            -- starboard | port
+    trial_date           VARCHAR,            -- from the sidecar, when given
+    in_archive           BOOLEAN NOT NULL,   -- false once the source file was removed
+    normalized_path      VARCHAR NOT NULL,   -- Parquet, relative to the output folder
+    trace_path           VARCHAR,            -- .rrd, relative to the output folder, when written
+    warnings             VARCHAR
+);
