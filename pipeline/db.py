@@ -29,7 +29,7 @@ class DatabaseError(SeatrialError, RuntimeError):
     """The database cannot be opened or has an incompatible schema."""
 
 
-_COLUMN_RE = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_]*)\s+[A-Za-z].*?--\s*(.+?)\s*$")
+_COLUMN_RE = re.compile(r'^\s*"?([A-Za-z_][A-Za-z0-9_]*)"?\s+[A-Za-z].*?--\s*(.+?)\s*$')
 _TABLE_RE = re.compile(r"CREATE\s+TABLE\s+IF\s+NOT\s+EXISTS\s+([A-Za-z_][A-Za-z0-9_]*)", re.I)
 
 
@@ -93,7 +93,7 @@ def apply_schema(con: duckdb.DuckDBPyConnection, sql_dir: Path = SQL_DIR) -> Non
             con.execute(sql)
             table, comments = _column_comments(sql)
             for col, text in comments:
-                con.execute(f"COMMENT ON COLUMN {table}.{col} IS ?".replace("?", _quote(text)))
+                con.execute(f'COMMENT ON COLUMN {table}."{col}" IS {_quote(text)}')
         con.execute("INSERT OR REPLACE INTO schema_meta VALUES ('version', ?)", [str(SCHEMA_VERSION)])
         con.execute("COMMIT")
     except Exception:

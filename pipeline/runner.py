@@ -370,3 +370,43 @@ def _vessel_row(v: Vessel, archive: Path) -> dict:
     row["l_over_v_s"] = v.l_over_v_s
     row["config_sha256"] = hashlib.sha256(_bytes_or_empty(archive / v.id / "vessel.toml")).hexdigest()
     return row
+
+
+def run_gaps(out: Path, vessel: str | None = None, traces: str = "flagged") -> RunSummary:
+    """Re-run the vessel-level steps (criterion, model gaps, traces) on stored trials."""
+    out = Path(out)
+    dbp = out / DB_NAME
+    if not dbp.exists():
+        raise ArchiveError(f"{dbp}: no database; run `seatrial run ARCHIVE --out {out}` first")
+    summary = RunSummary(archive="", out=str(out))
+    opts = RunOptions(archive=Path(""), out=out, traces=traces)
+    with RunLock(out):
+        con = db.open_database(dbp)
+        try:
+            cur = con.execute("SELECT * FROM vessels ORDER BY vessel_id")
+            cols = [d[0] for d in cur.description]
+            rows = [dict(zip(cols, r)) for r in cur.fetchall()]
+            if vessel is not None and vessel not in {r["vessel_id"] for r in rows}:
+                raise ArchiveError(f"no vessel '{vessel}' in {dbp}")
+            for r in rows:
+                if vessel is not None and r["vessel_id"] != vessel:
+                    continue
+                v = _vessel_from_row(r)
+                job = _vessel_job(con, v, out, opts, changed=set())
+                _write_vessel_result(con, process_vessel(job), summary)
+        finally:
+            con.close()
+    return summary
+
+
+def _vessel_from_row(r: dict) -> Vessel:
+    from pipeline.vessel import Autopilot, Derivatives, Resistance
+
+    pick = lambda prefix, cls: cls(**{f: r.get(prefix + f) for f in cls.__dataclass_fields__})  # noqa: E731
+    return Vessel(id=r["vessel_id"], name=r["name"], hull_form=r["hull_form"], lpp_m=r["lpp_m"],
+                  beam_m=r["beam_m"], draught_m=r["draught_m"], block_coefficient=r["block_coefficient"],
+                  speed_kn=r["speed_kn"], rudder_area_m2=r["rudder_area_m2"],
+                  rudder_aspect_ratio=r["rudder_aspect_ratio"], propeller_diameter_m=r["propeller_diameter_m"],
+                  wake_fraction=r["wake_fraction"], thrust_deduction=r["thrust_deduction"],
+                  rudder_sign=r["rudder_sign"], resistance=pick("resistance_", Resistance),
+                  derivatives=pick("derivative_", Derivatives), autopilot=pick("autopilot_", Autopilot))

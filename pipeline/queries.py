@@ -1,0 +1,62 @@
+"""Named SQL queries (``sql/queries/*.sql``) and trace lookup, read-only on fleet.duckdb."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+
+from pipeline import db
+from pipeline.errors import SeatrialError
+
+QUERIES_DIR = db.SQL_DIR / "queries"
+
+
+def list_queries() -> list[tuple[str, str]]:
+    """(name, one-line description) for every named query; the description is the
+    first ``-- `` comment line of the file."""
+    out = []
+    for f in sorted(QUERIES_DIR.glob("*.sql")):
+        first = next((ln for ln in f.read_text().splitlines() if ln.strip()), "")
+        desc = first[2:].strip() if first.startswith("--") else ""
+        out.append((f.stem, desc))
+    return out
+
+
+def _open(out_dir: Path):
+    path = Path(out_dir) / "fleet.duckdb"
+    if not path.exists():
+        raise SeatrialError(f"{path}: no database here; run `seatrial run ARCHIVE --out {out_dir}` first")
+    return db.connect(path, read_only=True)
+
+
+def run_query(name: str, out_dir: Path) -> pd.DataFrame:
+    f = QUERIES_DIR / f"{name}.sql"
+    if not f.is_file():
+        known = ", ".join(n for n, _ in list_queries())
+        raise SeatrialError(f"no named query '{name}'; known: {known}")
+    con = _open(out_dir)
+    try:
+        return con.execute(f.read_text()).df()
+    except Exception as exc:
+        raise SeatrialError(f"query '{name}' failed: {exc}") from None
+    finally:
+        con.close()
+
+
+def trace_for(trial_id: str, out_dir: Path) -> Path:
+    con = _open(out_dir)
+    try:
+        row = con.execute("SELECT vessel_id, trace_path FROM trials WHERE trial_id = ?", [trial_id]).fetchone()
+    finally:
+        con.close()
+    if row is None:
+        raise SeatrialError(f"no trial '{trial_id}' in {out_dir}/fleet.duckdb")
+    if row[1] is None:
+        raise SeatrialError(f"trial '{trial_id}' has no trace: rerun with `--traces all` "
+                            f"(the default `flagged` traces only trials that fail IMO, have a large "
+                            f"model gap or a warning)")
+    path = Path(out_dir) / row[1]
+    if not path.exists():
+        raise SeatrialError(f"{path}: the trace file is missing; rerun `seatrial run` to rebuild it")
+    return path
