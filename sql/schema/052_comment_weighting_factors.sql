@@ -1,0 +1,1 @@
+COMMENT ON TABLE weighting_factors IS 'Hasegawa (1980) weights: lambda1, lambda2 [%/rad^2], lambda3 [%]; R_uu, R_rr, m_prime, my_prime, c_t_ship, wake_fraction, epsilon, kappa, kt_over_j2 [-]; R_dd [1/rad^2]; f_alpha [1/rad]; estimated_inputs lists the estimated input names';

@@ -1,0 +1,1 @@
+COMMENT ON TABLE criterion IS 'Hasegawa J [%] and terms J_course, J_rudder, J_rate [%] (psi, delta in rad, r'' = r L/U); t_start, t_end [s]; speed_mps [m/s]; K [1/s]; T [s]; kp, kw [deg/deg]; kd [s]';
