@@ -1,0 +1,461 @@
+"""Vectorised NMEA 0183 parser (NumPy over the whole file, no per-line Python loop).
+
+The file is one ``uint8`` array. Line bounds come from the newline positions;
+the ``$``/``!``, ``*``, ``,`` and ``\\`` of every line are found with
+``np.searchsorted`` over the positions of those bytes; checksums are XORs of a
+running ``np.bitwise_xor.accumulate`` (the XOR of ``buf[a:b]`` is
+``px[b] ^ px[a]``); numeric fields are decoded column by column over a small
+fixed-width byte matrix (exactly as ``float(text)`` would: an integer mantissa
+divided by a power of ten). A 28,800-line trial parses in a few milliseconds.
+
+Time per line, in order of precedence (DESIGN.md §3):
+
+* an NMEA 4 TAG block ``\\c:<unix time, s or ms>*hh\\`` (its checksum covers the
+  text between the leading ``\\`` and ``*``);
+* a leading ISO-8601 timestamp ``2026-03-02T10:00:00.100Z $HEHDT,...``;
+* for bare sentences, the RMC/ZDA fixes: every heading sample between two fixes
+  is spread evenly over the interval (see :func:`_fix_times`).
+
+Sentences used (any talker id): HDT, THS (true heading [deg]), ROT (rate of
+turn [deg/min], negative = bow to port), RSA (rudder [deg]; starboard sensor,
+port sensor when the starboard field is empty; status ``A`` = valid), VTG and
+RMC (SOG [kn], COG [deg]), VHW (STW [kn]), GGA and RMC (position [deg]), ZDA.
+Other sentence types are counted and skipped; lines failing a checksum are
+dropped and counted.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+_DOLLAR, _BANG, _STAR, _COMMA, _BSLASH, _NL, _CR = 36, 33, 42, 44, 92, 10, 13
+
+_HEX = np.full(256, -1, dtype=np.int16)
+for _i, _c in enumerate(b"0123456789ABCDEF"):
+    _HEX[_c] = _i
+for _i, _c in enumerate(b"abcdef"):
+    _HEX[_c] = 10 + _i
+
+
+def _code(name: bytes) -> int:
+    return (name[0] << 16) | (name[1] << 8) | name[2]
+
+
+SENTENCES = ("HDT", "THS", "ROT", "RSA", "VTG", "RMC", "VHW", "GGA", "ZDA")
+_CODES = {s: _code(s.encode()) for s in SENTENCES}
+
+
+@dataclass
+class NmeaParse:
+    """Result of :func:`parse_nmea`.
+
+    ``sentences[TYPE]`` maps field names to arrays, one entry per valid line of
+    that type: always ``line`` (0-based index among non-empty lines) and
+    ``time_s`` (UTC seconds since 1970, NaN until times are assigned), plus:
+
+    * HDT/THS: ``heading_deg`` [deg]
+    * ROT: ``rot_deg_min`` [deg/min] (NaN unless status A)
+    * RSA: ``rudder_stbd_deg``, ``rudder_port_deg`` [deg] (NaN unless status A),
+      ``rudder_deg`` (starboard, else port)
+    * VTG: ``cog_deg`` [deg], ``sog_kn`` [kn]
+    * VHW: ``stw_kn`` [kn]
+    * RMC: ``fix_s`` [s since 1970], ``lat_deg``, ``lon_deg``, ``sog_kn``, ``cog_deg`` (NaN unless status A)
+    * GGA: ``lat_deg``, ``lon_deg`` (NaN when fix quality is 0)
+    * ZDA: ``fix_s`` [s since 1970]
+    """
+
+    lines_total: int
+    lines_bad: int  # checksum failures (sentence or TAG block) and malformed lines
+    lines_other: int  # valid lines of other sentence types (skipped)
+    truncated_last: bool  # the last line had no newline and was dropped as incomplete
+    time_source: str | None  # "tag" | "iso" | "rmc" | None
+    sentences: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
+
+
+# ----------------------------------------------------------------------------- low level
+
+def _next_pos(pos: np.ndarray, at: np.ndarray) -> np.ndarray:
+    """Position of the first element of sorted ``pos`` that is >= ``at`` (or a huge value)."""
+    k = np.searchsorted(pos, at, side="left")
+    out = np.full(at.shape, np.iinfo(np.int64).max, dtype=np.int64)
+    ok = k < pos.size
+    out[ok] = pos[k[ok]]
+    return out
+
+
+def _prev_pos(pos: np.ndarray, before: np.ndarray) -> np.ndarray:
+    """Position of the last element of sorted ``pos`` that is < ``before`` (or -1)."""
+    k = np.searchsorted(pos, before, side="left") - 1
+    out = np.full(before.shape, -1, dtype=np.int64)
+    ok = k >= 0
+    out[ok] = pos[k[ok]]
+    return out
+
+
+def _byte_at(buf: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """``buf[idx]`` with out-of-range indices giving 0."""
+    ok = (idx >= 0) & (idx < buf.size)
+    out = np.zeros(idx.shape, dtype=np.uint8)
+    out[ok] = buf[idx[ok]]
+    return out
+
+
+def _hex2(buf: np.ndarray, at: np.ndarray) -> np.ndarray:
+    """Value of the two hex digits at ``at``, ``at+1`` (-1 when not hex)."""
+    hi = _HEX[_byte_at(buf, at)]
+    lo = _HEX[_byte_at(buf, at + 1)]
+    return np.where((hi >= 0) & (lo >= 0), hi * 16 + lo, -1)
+
+
+def parse_decimal(buf: np.ndarray, a: np.ndarray, b: np.ndarray, max_width: int = 18) -> np.ndarray:
+    """Decode the decimal numbers ``buf[a:b]`` (vectorised), NaN when empty or not a number.
+
+    Accepts an optional sign, digits and at most one dot (the NMEA number
+    syntax). The value is an exact integer mantissa divided by a power of ten,
+    so it equals ``float(text)`` bit for bit.
+    """
+    a = np.asarray(a, dtype=np.int64)
+    length = np.asarray(b, dtype=np.int64) - a
+    n = a.size
+    out = np.full(n, np.nan)
+    if n == 0:
+        return out
+    width = int(min(max(int(length.max()), 1), max_width))
+    cols = np.arange(width)
+    inside = cols[None, :] < length[:, None]
+    m = np.where(inside, buf[np.clip(a[:, None] + cols, 0, buf.size - 1)], 0)
+    first = m[:, 0]
+    signed = (first == 45) | (first == 43)
+    isdig = (m >= 48) & (m <= 57)
+    isdot = m == 46
+    other = inside & ~(isdig | isdot)
+    other[:, 0] &= ~signed
+    ndots = isdot.sum(axis=1)
+    ndig = isdig.sum(axis=1)
+    bad = other.any(axis=1) | (ndots > 1) | (ndig == 0) | (length > max_width) | (length <= 0)
+    dotcol = np.where(ndots == 1, isdot.argmax(axis=1), length)
+    nfrac = np.where(ndots == 1, length - dotcol - 1, 0)
+    mant = np.zeros(n, dtype=np.int64)
+    digits = m.astype(np.int64) - 48
+    for c in range(width):
+        dc = isdig[:, c]
+        mant = np.where(dc, mant * 10 + digits[:, c], mant)
+    val = mant / np.power(10.0, nfrac)
+    val = np.where(first == 45, -val, val)
+    val[bad] = np.nan
+    return val
+
+
+def _days_from_civil(y: np.ndarray, m: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """Days since 1970-01-01 of the proleptic Gregorian date (H. Hinnant's algorithm)."""
+    y = y - (m <= 2)
+    era = np.floor_divide(y, 400)
+    yoe = y - era * 400
+    mp = (m + 9) % 12
+    doy = (153 * mp + 2) // 5 + d - 1
+    doe = yoe * 365 + yoe // 4 - yoe // 100 + doy
+    return era * 146097 + doe - 719468
+
+
+def _hms_to_s(v: np.ndarray) -> np.ndarray:
+    """NMEA ``hhmmss.ss`` (as a number) to seconds of the day."""
+    hh = np.floor(v / 10000.0)
+    mm = np.floor((v - hh * 10000.0) / 100.0)
+    ss = v - hh * 10000.0 - mm * 100.0
+    ok = (hh < 24) & (mm < 60) & (ss < 61)
+    return np.where(ok, hh * 3600.0 + mm * 60.0 + ss, np.nan)
+
+
+def _ddmm_to_deg(v: np.ndarray, hemi: np.ndarray, neg_letter: int) -> np.ndarray:
+    """NMEA ``dddmm.mmmm`` plus hemisphere letter to signed decimal degrees."""
+    deg = np.floor(v / 100.0)
+    out = deg + (v - deg * 100.0) / 60.0
+    return np.where(hemi == neg_letter, -out, out)
+
+
+def _iso_seconds(buf: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Parse ISO-8601 UTC timestamps ``buf[a:b]`` to seconds since 1970 (NaN when invalid)."""
+    n = a.size
+    out = np.full(n, np.nan)
+    if n == 0:
+        return out
+    length = b - a
+    # A trailing "Z" means UTC; drop it (numpy parses naive ISO strings as UTC).
+    z = _byte_at(buf, b - 1) == ord("Z")
+    length = length - z
+    width = int(min(max(int(length.max()), 1), 40))
+    cols = np.arange(width)
+    inside = cols[None, :] < length[:, None]
+    m = np.where(inside, buf[np.clip(a[:, None] + cols, 0, buf.size - 1)], 0).astype(np.uint8)
+    strings = np.ascontiguousarray(m).view(f"S{width}").ravel()
+    try:
+        dt = strings.astype("datetime64[us]")
+        out = dt.astype(np.int64) / 1e6
+        out[np.isnat(dt)] = np.nan
+        out[length < 10] = np.nan
+        return out
+    except ValueError:
+        pass
+    import pandas as pd  # slow path: offsets such as +01:00, or garbage in some rows
+
+    text = pd.Series([s.decode("ascii", "replace") for s in strings])
+    ts = pd.to_datetime(text + np.where(z, "Z", ""), utc=True, errors="coerce", format="ISO8601")
+    ns = ts.astype("int64").to_numpy(dtype=np.float64) / 1e9
+    ns[ts.isna().to_numpy()] = np.nan
+    return ns
+
+
+# ----------------------------------------------------------------------------- the parser
+
+def parse_nmea(data: bytes) -> NmeaParse:
+    """Parse the bytes of an NMEA 0183 log (see the module docstring).
+
+    Returns an :class:`NmeaParse` with per-sentence arrays and line counts; the
+    ``time_s`` of every sentence is set from TAG blocks, ISO prefixes or the
+    RMC/ZDA fixes (``time_source`` says which; None when there is none).
+    """
+    buf = np.frombuffer(data, dtype=np.uint8)
+    n = buf.size
+    nl = np.flatnonzero(buf == _NL)
+    starts = np.concatenate(([0], nl + 1)).astype(np.int64)
+    ends = np.concatenate((nl, [n])).astype(np.int64)
+    has_cr = (ends > starts) & (_byte_at(buf, ends - 1) == _CR)
+    ends = ends - has_cr
+    keep = ends > starts
+    unterminated_last = bool(n > 0 and buf[-1] != _NL and keep[-1])
+    starts, ends = starts[keep], ends[keep]
+    nlines = starts.size
+
+    # -- the sentence: first '$' or '!' of the line, last '*' of the line
+    dpos = np.flatnonzero((buf == _DOLLAR) | (buf == _BANG)).astype(np.int64)
+    spos = np.flatnonzero(buf == _STAR).astype(np.int64)
+    bpos = np.flatnonzero(buf == _BSLASH).astype(np.int64)
+    sidx = _next_pos(dpos, starts)
+    has_sentence = sidx < ends
+    star = _prev_pos(spos, ends)
+    ok = has_sentence & (star > sidx) & (ends - star == 3)
+    cs = _hex2(buf, star + 1)
+    px = np.zeros(n + 1, dtype=np.uint8)
+    if n:
+        np.bitwise_xor.accumulate(buf, out=px[1:])
+    sidx_c = np.where(ok, sidx, 0)
+    star_c = np.where(ok, star, 0)
+    calc = px[star_c] ^ px[sidx_c + 1]
+    ok &= (cs >= 0) & (calc == cs)
+
+    # -- TAG block: "\" ... "*hh" "\" before the sentence
+    tagged = _byte_at(buf, starts) == _BSLASH
+    tag_end = _next_pos(bpos, starts + 1)
+    tag_star = _next_pos(spos, starts + 1)
+    tag_ok = tagged & (tag_end < sidx) & (tag_star < tag_end) & (tag_end - tag_star == 3)
+    tstar_c = np.where(tag_ok, tag_star, 0)
+    tag_calc = px[tstar_c] ^ px[np.where(tag_ok, starts + 1, 0)]
+    tag_ok &= (_hex2(buf, tag_star + 1) == tag_calc)
+    ok &= ~tagged | tag_ok
+
+    bad = ~ok
+    truncated_last = bool(unterminated_last and nlines and bad[-1])
+    lines_bad = int(bad.sum()) - int(truncated_last)
+
+    # -- sentence type (3 letters after a 2-letter talker), and its first comma
+    code = np.zeros(nlines, dtype=np.int64)
+    for k in (3, 4, 5):
+        code = (code << 8) | _byte_at(buf, sidx_c + k).astype(np.int64)
+    ok &= (_byte_at(buf, sidx_c + 6) == _COMMA) | (sidx_c + 6 == star_c)
+    cpos = np.flatnonzero(buf == _COMMA).astype(np.int64)
+
+    # -- per-line time stamps from TAG blocks and ISO prefixes
+    line_time = np.full(nlines, np.nan)
+    tag_rows = np.flatnonzero(ok & tagged)
+    if tag_rows.size:
+        ts = starts[tag_rows] + 1
+        te = tag_star[tag_rows]
+        # "c:" at the start of the block or after a comma
+        cc = np.flatnonzero((buf[:-1] == ord("c")) & (buf[1:] == ord(":"))).astype(np.int64)
+        c_at = _next_pos(cc, ts)
+        c_ok = (c_at < te) & ((c_at == ts) | (_byte_at(buf, c_at - 1) == _COMMA))
+        v_end = np.minimum(_next_pos(cpos, c_at + 2), te)
+        val = parse_decimal(buf, np.where(c_ok, c_at + 2, 0), np.where(c_ok, v_end, 0))
+        val = np.where(val > 1e11, val / 1000.0, val)  # unix milliseconds
+        line_time[tag_rows] = val
+    iso_rows = np.flatnonzero(ok & ~tagged & (sidx > starts))
+    if iso_rows.size:
+        a = starts[iso_rows]
+        b = sidx[iso_rows]
+        # trim the blanks between the stamp and the sentence
+        for _ in range(4):
+            blank = (_byte_at(buf, b - 1) == 32) | (_byte_at(buf, b - 1) == 9)
+            b = b - (blank & (b > a))
+        line_time[iso_rows] = _iso_seconds(buf, a, b)
+
+    # -- fields of the sentences we use
+    first_comma_k = np.searchsorted(cpos, sidx_c, side="left")
+
+    def field_bounds(rows: np.ndarray, j: int) -> tuple[np.ndarray, np.ndarray]:
+        """Start and end of field ``j`` (1-based after the address) of ``rows``; empty when absent."""
+        k = first_comma_k[rows] + (j - 1)
+        st = star_c[rows]
+        c0 = np.where(k < cpos.size, cpos[np.minimum(k, cpos.size - 1)], st) if cpos.size else st
+        present = c0 < st
+        c1 = np.where(k + 1 < cpos.size, cpos[np.minimum(k + 1, max(cpos.size - 1, 0))], st) if cpos.size else st
+        c1 = np.minimum(c1, st)
+        a = np.where(present, c0 + 1, 0)
+        b = np.where(present, c1, 0)
+        return a, b
+
+    def num(rows, j):
+        a, b = field_bounds(rows, j)
+        return parse_decimal(buf, a, b)
+
+    def letter(rows, j):
+        a, b = field_bounds(rows, j)
+        return np.where(b > a, _byte_at(buf, a), 0)
+
+    sentences: dict[str, dict[str, np.ndarray]] = {}
+    known = np.zeros(nlines, dtype=bool)
+    for name, cval in _CODES.items():
+        rows = np.flatnonzero(ok & (code == cval))
+        known[rows] = True
+        d: dict[str, np.ndarray] = {"line": rows, "time_s": line_time[rows]}
+        if name in ("HDT", "THS"):
+            d["heading_deg"] = num(rows, 1)
+            if name == "THS":  # mode V = not valid
+                d["heading_deg"] = np.where(letter(rows, 2) == ord("V"), np.nan, d["heading_deg"])
+        elif name == "ROT":
+            d["rot_deg_min"] = np.where(letter(rows, 2) == ord("A"), num(rows, 1), np.nan)
+        elif name == "RSA":
+            stbd = np.where(letter(rows, 2) == ord("A"), num(rows, 1), np.nan)
+            port = np.where(letter(rows, 4) == ord("A"), num(rows, 3), np.nan)
+            d["rudder_stbd_deg"] = stbd
+            d["rudder_port_deg"] = port
+            d["rudder_deg"] = np.where(np.isfinite(stbd), stbd, port)
+        elif name == "VTG":
+            d["cog_deg"] = num(rows, 1)
+            sog = num(rows, 5)
+            kmh = num(rows, 7)
+            d["sog_kn"] = np.where(np.isfinite(sog), sog, kmh / 1.852)
+        elif name == "VHW":
+            stw = num(rows, 5)
+            kmh = num(rows, 7)
+            d["stw_kn"] = np.where(np.isfinite(stw), stw, kmh / 1.852)
+        elif name == "RMC":
+            valid = letter(rows, 2) == ord("A")
+            tod = _hms_to_s(num(rows, 1))
+            date = num(rows, 9)
+            dd = np.floor(date / 10000.0)
+            mo = np.floor(date / 100.0) % 100
+            yy = date % 100
+            year = np.where(yy < 80, 2000 + yy, 1900 + yy)
+            date_ok = np.isfinite(date) & (dd >= 1) & (dd <= 31) & (mo >= 1) & (mo <= 12)
+            days = _days_from_civil(np.where(date_ok, year, 1970).astype(np.int64),
+                                    np.where(date_ok, mo, 1).astype(np.int64),
+                                    np.where(date_ok, dd, 1).astype(np.int64))
+            d["fix_s"] = np.where(date_ok, days * 86400.0 + tod, np.nan)
+            d["lat_deg"] = np.where(valid, _ddmm_to_deg(num(rows, 3), letter(rows, 4), ord("S")), np.nan)
+            d["lon_deg"] = np.where(valid, _ddmm_to_deg(num(rows, 5), letter(rows, 6), ord("W")), np.nan)
+            d["sog_kn"] = np.where(valid, num(rows, 7), np.nan)
+            d["cog_deg"] = np.where(valid, num(rows, 8), np.nan)
+        elif name == "GGA":
+            quality = num(rows, 6)
+            valid = np.isfinite(quality) & (quality > 0)
+            d["lat_deg"] = np.where(valid, _ddmm_to_deg(num(rows, 2), letter(rows, 3), ord("S")), np.nan)
+            d["lon_deg"] = np.where(valid, _ddmm_to_deg(num(rows, 4), letter(rows, 5), ord("W")), np.nan)
+        elif name == "ZDA":
+            tod = _hms_to_s(num(rows, 1))
+            dd, mo, yyyy = num(rows, 2), num(rows, 3), num(rows, 4)
+            date_ok = np.isfinite(dd) & np.isfinite(mo) & np.isfinite(yyyy) & (mo >= 1) & (mo <= 12)
+            days = _days_from_civil(np.where(date_ok, yyyy, 1970).astype(np.int64),
+                                    np.where(date_ok, mo, 1).astype(np.int64),
+                                    np.where(date_ok, dd, 1).astype(np.int64))
+            d["fix_s"] = np.where(date_ok, days * 86400.0 + tod, np.nan)
+        sentences[name] = d
+
+    lines_other = int((ok & ~known).sum())
+    result = NmeaParse(lines_total=nlines, lines_bad=lines_bad, lines_other=lines_other,
+                       truncated_last=truncated_last, time_source=None, sentences=sentences)
+    n_tag = int(np.isfinite(line_time[tag_rows]).sum()) if tag_rows.size else 0
+    n_iso = int(np.isfinite(line_time[iso_rows]).sum()) if iso_rows.size else 0
+    _assign_times(result, line_time, ok, nlines, "tag" if n_tag >= n_iso else "iso")
+    return result
+
+
+def _assign_times(res: NmeaParse, line_time: np.ndarray, ok: np.ndarray, nlines: int,
+                  stamp_kind: str) -> None:
+    """Fill ``time_s`` of every sentence from TAG/ISO stamps, else from RMC/ZDA fixes."""
+    stamped = np.isfinite(line_time) & ok
+    if stamped.any():
+        # unstamped lines take the previous line's stamp
+        res.time_source = stamp_kind
+        idx = np.where(stamped, np.arange(nlines), -1)
+        np.maximum.accumulate(idx, out=idx)
+        filled = np.where(idx >= 0, line_time[np.maximum(idx, 0)], np.nan)
+        for d in res.sentences.values():
+            d["time_s"] = filled[d["line"]]
+        return
+    times = _fix_times(res, nlines)
+    if times is not None:
+        res.time_source = "rmc"
+        for d in res.sentences.values():
+            d["time_s"] = times[d["line"]]
+
+
+def _fix_times(res: NmeaParse, nlines: int) -> np.ndarray | None:
+    """Per-line times of a bare log from its RMC/ZDA fixes (None when fewer than 2 fixes).
+
+    The heading samples (HDT/THS lines) between two fixes are spread evenly
+    over the interval between the fixes: a fix line sits at the index of the
+    next heading sample, and the sample time is interpolated linearly in the
+    sample index (extrapolated with the nearest interval's rate outside).
+    Every other line takes the time of the heading sample it follows.
+    """
+    fix_lines, fix_t = [], []
+    for name in ("RMC", "ZDA"):
+        d = res.sentences.get(name)
+        if d is not None and d["line"].size:
+            good = np.isfinite(d["fix_s"])
+            fix_lines.append(d["line"][good])
+            fix_t.append(d["fix_s"][good])
+    if not fix_lines:
+        return None
+    fl = np.concatenate(fix_lines)
+    ft = np.concatenate(fix_t)
+    order = np.argsort(fl, kind="stable")
+    fl, ft = fl[order], ft[order]
+    # one fix per instant (RMC and ZDA of the same second)
+    _, first = np.unique(ft, return_index=True)
+    first.sort()
+    fl, ft = fl[first], ft[first]
+    if fl.size < 2:
+        return None
+    is_head = np.zeros(nlines, dtype=bool)
+    for name in ("HDT", "THS"):
+        if name in res.sentences:
+            is_head[res.sentences[name]["line"]] = True
+    if not is_head.any():  # no heading: spread the lines themselves
+        is_head[:] = True
+    before = np.cumsum(is_head) - is_head  # heading lines strictly before each line
+    sample_pos = np.where(is_head, before, before - 1).astype(np.float64)  # others follow their sample
+    fix_pos = before[fl].astype(np.float64)
+    keep = np.concatenate(([True], np.diff(fix_pos) > 0))
+    fix_pos, ft = fix_pos[keep], ft[keep]
+    if fix_pos.size < 2:
+        return None
+    t = np.interp(sample_pos, fix_pos, ft)
+    lo = sample_pos < fix_pos[0]
+    hi = sample_pos > fix_pos[-1]
+    r0 = (ft[1] - ft[0]) / (fix_pos[1] - fix_pos[0])
+    r1 = (ft[-1] - ft[-2]) / (fix_pos[-1] - fix_pos[-2])
+    t[lo] = ft[0] + (sample_pos[lo] - fix_pos[0]) * r0
+    t[hi] = ft[-1] + (sample_pos[hi] - fix_pos[-1]) * r1
+    return t
+
+
+def nmea_checksum(body: str) -> str:
+    """Two-hex-digit XOR checksum of ``body`` (the text between ``$``/``\\`` and ``*``)."""
+    x = 0
+    for ch in body.encode("ascii"):
+        x ^= ch
+    return f"{x:02X}"

@@ -1,0 +1,296 @@
+"""Raw signals -> the canonical frame of ``schemas/columns.toml``, with the data checks.
+
+Every reader (NMEA, canonical CSV, format files) produces a :class:`RawSignals`
+(samples at the logged instants, values already in degrees, deg/s and m/s,
+each reader's own sign conventions applied); :func:`normalize` checks it and
+builds the canonical frame. Problems raise
+:class:`~pipeline.errors.TrialDataError` naming the file, the field and a reason
+code (ARCHITECTURE.md "Contracts"); recoverable ones become warnings.
+
+Conventions (DESIGN.md §2): heading true, clockwise, unwrapped [deg];
+rudder positive = bow to starboard [deg]; yaw rate positive = bow to
+starboard [deg/s]; speeds [m/s]; ``t`` [s] from the first sample.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from pipeline.columns import column_names
+from pipeline.errors import TrialDataError
+from pipeline.vessel import Vessel
+
+MIN_DURATION_S = 60.0  # shorter records cannot hold a zigzag period or a course-keeping segment
+MIN_SAMPLES = 50
+GAP_FACTOR = 5.0  # a step longer than this many median sample intervals is a gap
+MAX_SWAPPED_FRACTION = 0.01  # time going backwards at up to 1 % of the steps (and small steps) is sorted
+MAX_GAP_FRACTION = 0.5  # reject when gaps cover more than half of the record
+RUDDER_ACTIVITY_DEG = 3.0  # p95 - p5 of the rudder above which the sign check runs
+RUDDER_SIGN_CORR = -0.3  # best lagged correlation below this rejects the rudder sign
+MAX_RUDDER_DEG = 60.0  # |rudder| beyond this is not degrees of a ship rudder
+MAX_SPEED_MPS = 30.0  # about 58 kn
+UNIT_RATIO_LIMITS = (0.3, 3.0)  # measured / heading-derived yaw rate slope outside this: wrong unit
+
+
+@dataclass
+class RawSignals:
+    """Samples of one trial as read from the file, at the logged instants.
+
+    ``time_s`` [s]: UTC seconds since 1970 (or since the format's epoch).
+    ``heading_deg`` [deg] as logged (wrapped 0..360 unless ``heading_wrapped``
+    is False); ``rudder_deg`` [deg] and ``yaw_rate_deg_s`` [deg/s] already in
+    the file's declared sign (``rudder_sign`` is applied here, together with
+    the vessel's ``rudder_sign``); speeds [m/s], angles [deg]. ``fields`` names
+    the source field of each signal for error messages; ``units`` the declared
+    unit of the yaw rate (for the implausible-unit message).
+    """
+
+    time_s: np.ndarray
+    heading_deg: np.ndarray | None
+    rudder_deg: np.ndarray | None
+    yaw_rate_deg_s: np.ndarray | None = None
+    sog_mps: np.ndarray | None = None
+    stw_mps: np.ndarray | None = None
+    cog_deg: np.ndarray | None = None
+    lat_deg: np.ndarray | None = None
+    lon_deg: np.ndarray | None = None
+    heading_wrapped: bool = True
+    rudder_sign: float = 1.0
+    fields: dict[str, str] = field(default_factory=dict)
+    yaw_rate_unit: str = "deg/s"
+    sign_hint: str = "set `sign = -1` on the rudder column of the format file"
+
+
+def _f(raw: RawSignals, name: str) -> str:
+    return raw.fields.get(name, name)
+
+
+def _median_dt(t: np.ndarray) -> float:
+    d = np.diff(t)
+    d = d[d > 0]
+    return float(np.median(d)) if d.size else 0.0
+
+
+def _smooth_rate(t: np.ndarray, y: np.ndarray, window_s: float) -> np.ndarray:
+    """dy/dt [unit/s] by central differences over about ``window_s`` (robust to quantisation)."""
+    dt = _median_dt(t)
+    k = max(1, int(round(window_s / (2 * dt)))) if dt > 0 else 1
+    n = y.size
+    i0 = np.clip(np.arange(n) - k, 0, n - 1)
+    i1 = np.clip(np.arange(n) + k, 0, n - 1)
+    dtt = t[i1] - t[i0]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(dtt > 0, (y[i1] - y[i0]) / dtt, np.nan)
+
+
+def best_lagged_correlation(t: np.ndarray, x: np.ndarray, y: np.ndarray,
+                            max_lag_s: float = 60.0) -> tuple[float, float]:
+    """Correlation of ``x`` with ``y`` delayed by 0..max_lag_s [s]; (corr, lag [s]) of largest |corr|.
+
+    The series are put on a uniform grid (median sample interval) and demeaned.
+    """
+    dt = _median_dt(t)
+    if dt <= 0 or t.size < 10:
+        return 0.0, 0.0
+    grid = np.arange(t[0], t[-1], dt)
+    xs = np.interp(grid, t, x)
+    ys = np.interp(grid, t, y)
+    xs = xs - xs.mean()
+    ys = ys - ys.mean()
+    max_lag = int(min(max_lag_s, (t[-1] - t[0]) / 3) / dt)
+    step = max(1, max_lag // 200)
+    best, best_lag = 0.0, 0.0
+    for lag in range(0, max_lag + 1, step):
+        a = xs[: xs.size - lag]
+        b = ys[lag:]
+        den = np.sqrt((a * a).sum() * (b * b).sum())
+        if den <= 0:
+            continue
+        c = float((a * b).sum() / den)
+        if abs(c) > abs(best):
+            best, best_lag = c, lag * dt
+    return best, best_lag
+
+
+def normalize(raw: RawSignals, path: str, vessel: Vessel, min_duration_s: float = MIN_DURATION_S,
+              ) -> tuple[pd.DataFrame, list[str]]:
+    """Check ``raw`` and build the canonical frame; returns (frame, warnings).
+
+    Raises TrialDataError with the reasons ``no_heading``, ``no_rudder``,
+    ``too_short``, ``time_backwards``, ``implausible_units``, ``rudder_sign``.
+    """
+    warnings: list[str] = []
+    t = np.asarray(raw.time_s, dtype=np.float64)
+    sig = {k: (None if getattr(raw, k) is None else np.asarray(getattr(raw, k), dtype=np.float64))
+           for k in ("heading_deg", "rudder_deg", "yaw_rate_deg_s", "sog_mps", "stw_mps",
+                     "cog_deg", "lat_deg", "lon_deg")}
+    h = sig["heading_deg"]
+    if h is None or not np.isfinite(h).any():
+        raise TrialDataError("no heading signal (HDT/THS sentences or a heading column are needed)",
+                             path=path, field=_f(raw, "heading_deg"), reason="no_heading")
+    r = sig["rudder_deg"]
+    if r is None or not np.isfinite(r).any():
+        raise TrialDataError("no rudder signal (RSA sentences or a rudder column are needed)",
+                             path=path, field=_f(raw, "rudder_deg"), reason="no_rudder")
+
+    # -- rows: finite time and heading
+    keep = np.isfinite(t) & np.isfinite(h)
+    if (~keep).sum():
+        warnings.append(f"{path}: dropped {int((~keep).sum())} samples without a time or heading")
+    t = t[keep]
+    sig = {k: (None if v is None else v[keep]) for k, v in sig.items()}
+    h = sig["heading_deg"]
+
+    # -- heading range (raw)
+    if raw.heading_wrapped and h.size and (h.min() < -1e-6 or h.max() > 360.0 + 1e-6):
+        raise TrialDataError(f"heading values {h.min():.1f}..{h.max():.1f} deg are outside 0..360 "
+                             "(wrong unit or column?)", path=path, field=_f(raw, "heading_deg"),
+                             reason="implausible_units")
+
+    # -- time order
+    if t.size > 1:
+        d = np.diff(t)
+        back = d < 0
+        if back.any():
+            mdt = _median_dt(t)
+            nback = int(back.sum())
+            small = bool(mdt > 0 and (-d[back]).max() <= GAP_FACTOR * mdt)
+            if nback <= max(1, MAX_SWAPPED_FRACTION * d.size) and small:
+                order = np.argsort(t, kind="stable")
+                t = t[order]
+                sig = {k: (None if v is None else v[order]) for k, v in sig.items()}
+                warnings.append(f"{path}: time went backwards at {nback} samples (swapped lines); sorted")
+            else:
+                i = int(np.flatnonzero(back)[0])
+                raise TrialDataError(
+                    f"time goes backwards at {nback} of {d.size} steps (first at sample {i + 1}, "
+                    f"by {-d[i]:.3f} s); not a few swapped lines", path=path,
+                    field=_f(raw, "time"), reason="time_backwards")
+    # -- duplicate time stamps: keep the first sample of each instant
+    if t.size > 1:
+        dup = np.concatenate(([False], np.diff(t) == 0))
+        if dup.any():
+            warnings.append(f"{path}: {int(dup.sum())} duplicate timestamps collapsed (first sample kept)")
+            t = t[~dup]
+            sig = {k: (None if v is None else v[~dup]) for k, v in sig.items()}
+    n = t.size
+    duration = float(t[-1] - t[0]) if n else 0.0
+    if n < MIN_SAMPLES or duration < min_duration_s:
+        raise TrialDataError(f"too short: {n} samples over {duration:.1f} s (at least {MIN_SAMPLES} "
+                             f"samples and {min_duration_s:.0f} s are needed)", path=path,
+                             field=_f(raw, "time"), reason="too_short")
+
+    # -- gaps
+    mdt = _median_dt(t)
+    steps = np.diff(t)
+    gap = np.concatenate(([False], steps > GAP_FACTOR * mdt))
+    if gap.any():
+        gap_total = float(steps[gap[1:]].sum())
+        if gap_total > MAX_GAP_FRACTION * duration:
+            raise TrialDataError(f"gaps dominate the record: {int(gap.sum())} gaps cover {gap_total:.0f} s "
+                                 f"of {duration:.0f} s", path=path, field=_f(raw, "time"),
+                                 reason="too_short")
+        warnings.append(f"{path}: {int(gap.sum())} gaps longer than {GAP_FACTOR:g} sample intervals "
+                        f"({mdt:.3f} s), longest {steps.max():.1f} s; flagged in gap_before")
+
+    # -- heading unwrap
+    h = sig["heading_deg"]
+    heading = np.unwrap(h, period=360.0) if raw.heading_wrapped else h.copy()
+
+    # -- rudder: fill short holes, sign, plausibility
+    r = sig["rudder_deg"]
+    good = np.isfinite(r)
+    if good.sum() < 0.5 * n:
+        raise TrialDataError(f"no rudder signal on {int((~good).sum())} of {n} samples", path=path,
+                             field=_f(raw, "rudder_deg"), reason="no_rudder")
+    if not good.all():
+        warnings.append(f"{path}: rudder missing on {int((~good).sum())} samples; interpolated")
+        r = np.interp(t, t[good], r[good])
+    sign = raw.rudder_sign * (-1.0 if vessel.rudder_sign == "port" else 1.0)
+    rudder = sign * r
+    if np.abs(rudder).max() > MAX_RUDDER_DEG:
+        raise TrialDataError(f"rudder angles up to {np.abs(rudder).max():.1f} deg are beyond "
+                             f"±{MAX_RUDDER_DEG:g} deg (wrong unit or column?)", path=path,
+                             field=_f(raw, "rudder_deg"), reason="implausible_units")
+
+    # -- yaw rate: measured (checked against the heading change) or derived
+    derived_rate = _smooth_rate(t, heading, window_s=max(1.0, 2 * mdt))
+    y = sig["yaw_rate_deg_s"]
+    derived = np.zeros(n, dtype=bool)
+    if y is None or not np.isfinite(y).any():
+        yaw = derived_rate
+        derived[:] = True
+        warnings.append(f"{path}: no rate-of-turn signal; yaw rate derived from heading")
+    else:
+        yaw = y.copy()
+        ok = np.isfinite(yaw) & np.isfinite(derived_rate)
+        if ok.sum() > 20 and np.std(derived_rate[ok]) > 0.02:
+            a, b = yaw[ok] - yaw[ok].mean(), derived_rate[ok] - derived_rate[ok].mean()
+            corr = float((a * b).sum() / np.sqrt((a * a).sum() * (b * b).sum() + 1e-300))
+            slope = float((a * b).sum() / ((a * a).sum() + 1e-300))
+            if corr > 0.5 and not (UNIT_RATIO_LIMITS[0] <= slope <= UNIT_RATIO_LIMITS[1]):
+                raise TrialDataError(
+                    f"the rate of turn disagrees with the heading change by a factor {slope:.3g} "
+                    f"(declared unit {raw.yaw_rate_unit}; e.g. deg/s logged where deg/min is declared "
+                    "gives 60)", path=path, field=_f(raw, "yaw_rate_deg_s"), reason="implausible_units")
+            if corr < -0.5:
+                raise TrialDataError(
+                    f"the rate of turn has the opposite sign of the heading change (correlation "
+                    f"{corr:.2f}); declare `sign = -1` on the yaw-rate column", path=path,
+                    field=_f(raw, "yaw_rate_deg_s"), reason="implausible_units")
+        miss = ~np.isfinite(yaw)
+        if miss.any():
+            yaw[miss] = derived_rate[miss]
+            derived[miss] = True
+            warnings.append(f"{path}: rate of turn missing on {int(miss.sum())} samples; derived from heading")
+
+    # -- rudder sign against the yaw response (the yaw rate lags the rudder)
+    act = np.percentile(rudder, 95) - np.percentile(rudder, 5)
+    if act > RUDDER_ACTIVITY_DEG:
+        fin = np.isfinite(yaw)
+        corr, lag = best_lagged_correlation(t[fin], rudder[fin], yaw[fin],
+                                            max_lag_s=max(30.0, 0.25 * duration))
+        if corr < RUDDER_SIGN_CORR:
+            hint = ("set `rudder_sign = \"starboard\"` in vessel.toml" if vessel.rudder_sign == "port"
+                    else "set `rudder_sign = \"port\"` in vessel.toml")
+            raise TrialDataError(
+                f"rudder sign contradicts the yaw response: rudder and yaw rate correlate negatively "
+                f"({corr:.2f} at lag {lag:.1f} s); if the logged rudder is positive to port, {hint} "
+                f"or {raw.sign_hint}", path=path, field=_f(raw, "rudder_deg"), reason="rudder_sign")
+
+    # -- speeds
+    for k in ("sog_mps", "stw_mps"):
+        v = sig[k]
+        if v is not None and np.isfinite(v).any() and np.nanmax(np.abs(v)) > MAX_SPEED_MPS:
+            raise TrialDataError(f"speeds up to {np.nanmax(np.abs(v)):.1f} m/s are implausible "
+                                 "(wrong unit?)", path=path, field=_f(raw, k), reason="implausible_units")
+    nan = np.full(n, np.nan)
+    sog = sig["sog_mps"] if sig["sog_mps"] is not None else nan
+    stw = sig["stw_mps"] if sig["stw_mps"] is not None else nan
+    speed = np.where(np.isfinite(stw), stw, sog)
+
+    t0 = t[0]
+    ts = pd.to_datetime(np.round(t * 1e6).astype(np.int64), unit="us", utc=True)
+    frame = pd.DataFrame({
+        "t": t - t0,
+        "timestamp": ts,
+        "heading_deg": heading,
+        "rudder_deg": rudder,
+        "yaw_rate_deg_s": yaw,
+        "yaw_rate_derived": derived,
+        "speed_mps": speed,
+        "sog_mps": sog,
+        "stw_mps": stw,
+        "cog_deg": sig["cog_deg"] if sig["cog_deg"] is not None else nan,
+        "lat_deg": sig["lat_deg"] if sig["lat_deg"] is not None else nan,
+        "lon_deg": sig["lon_deg"] if sig["lon_deg"] is not None else nan,
+        "gap_before": gap,
+    })
+    frame["timestamp"] = frame["timestamp"].astype("datetime64[us, UTC]")
+    for c in frame.columns:
+        if c not in ("timestamp", "yaw_rate_derived", "gap_before"):
+            frame[c] = frame[c].astype(np.float64)
+    return frame[column_names()], warnings
