@@ -269,7 +269,20 @@ def run(opts: RunOptions) -> RunSummary:
     return summary
 
 
+def remove_partial_files(out: Path) -> int:
+    """Delete temporary files a killed run left behind (``.<name>.tmp*`` / ``.<name>...tmp``).
+    Only called under the run lock, so no live writer owns them."""
+    n = 0
+    for sub in ("normalized", "traces"):
+        for p in (Path(out) / sub).rglob(".*"):
+            if p.is_file() and ".tmp" in p.name:
+                p.unlink(missing_ok=True)
+                n += 1
+    return n
+
+
 def _run_locked(con, entries, archive: Path, out: Path, opts: RunOptions, summary: RunSummary) -> None:
+    remove_partial_files(out)
     prior = _prior_files(con)
     vessels: dict[str, Vessel] = {}
     jobs: list[TrialJob] = []

@@ -1,0 +1,173 @@
+"""The driver (issue #7, and the ledger of issue #2): incremental, idempotent,
+crash-safe runs, one run at a time, the same tables on local and Dask executors."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from archive_helpers import assert_same_tables, small_archive, snapshot
+from pipeline import db, runner
+from pipeline.errors import RunLockedError
+from pipeline.lock import RunLock
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _run(archive, out, **kw):
+    kw.setdefault("traces", "all")
+    return runner.run(runner.RunOptions(archive=archive, out=out, **kw))
+
+
+@pytest.fixture(scope="module")
+def archive(tmp_path_factory):
+    root = tmp_path_factory.mktemp("archive")
+    small_archive(root, n_vessels=2, seed=3)
+    (root / "ship0" / "notes.xyz").write_bytes(b"\x00\x01\x02garbage\xff" * 50)
+    (root / "README.md").write_text("not a trial")
+    return root
+
+
+@pytest.fixture(scope="module")
+def reference(archive, tmp_path_factory):
+    out = tmp_path_factory.mktemp("ref")
+    summary = _run(archive, out, executor="serial")
+    return out, summary, snapshot(out)
+
+
+def _all_files(root: Path) -> set[str]:
+    return {str(p.relative_to(root)) for p in root.rglob("*") if p.is_file()}
+
+
+def test_every_input_file_is_in_the_ledger(archive, reference):
+    out, summary, snap = reference
+    files = snap["files"]
+    assert set(files["path"]) == _all_files(archive)
+    assert set(files["status"]) <= {"ingested", "rejected"}
+    rejected = files.set_index("path")["reason"]
+    assert rejected["README.md"].startswith("unknown_vessel")
+    assert pd.notna(rejected["ship0/notes.xyz"])
+    trials = snap["trials"]
+    assert sorted(trials["trial_id"]) == sorted(
+        ["ship0_zz10_s", "ship0_zz20_p", "ship0_ck", "ship1_zz10_s", "ship1_zz20_p", "ship1_ck"])
+    # every zigzag has the three K/T estimates
+    kt = snap["kt_estimates"]
+    assert len(kt) == 4 * 3
+
+
+def test_second_run_is_a_noop(archive, reference, tmp_path):
+    out = tmp_path / "out"
+    _run(archive, out, executor="serial")
+    first = snapshot(out)
+    mtimes = {p: p.stat().st_mtime_ns for p in out.rglob("*.parquet")}
+    t0 = time.perf_counter()
+    s2 = _run(archive, out, executor="serial")
+    elapsed = time.perf_counter() - t0
+    assert s2.unchanged == s2.files_seen and s2.ingested == 0 and s2.rejected == 0
+    assert_same_tables(first, snapshot(out))
+    assert {p: p.stat().st_mtime_ns for p in out.rglob("*.parquet")} == mtimes
+    assert elapsed < 2.0
+
+
+def test_changed_added_and_removed_files(archive, tmp_path):
+    arch = tmp_path / "arch"
+    shutil.copytree(archive, arch)
+    out = tmp_path / "out"
+    _run(arch, out, executor="serial", gaps=False)
+    before = snapshot(out)
+    # change one trial's content (another seed), remove one, add one
+    small_archive(tmp_path / "other", n_vessels=1, seed=99)
+    shutil.copy(tmp_path / "other" / "ship0" / "ship0_zz10_s.nmea", arch / "ship0" / "ship0_zz10_s.nmea")
+    os.remove(arch / "ship1" / "ship1_ck.csv")
+    shutil.copy(tmp_path / "other" / "ship0" / "ship0_zz20_p.log", arch / "ship1" / "ship1_extra.log")
+    s = _run(arch, out, executor="serial", gaps=False)
+    assert s.ingested == 2 and s.missing == 1
+    after = snapshot(out)
+    files = after["files"].set_index("path")
+    assert files.loc["ship1/ship1_ck.csv", "status"] == "missing"
+    trials = after["trials"].set_index("trial_id")
+    assert not trials.loc["ship1_ck", "in_archive"]  # results kept, marked missing
+    assert "ship1_extra" in trials.index
+    k_old = before["kt_estimates"].set_index(["trial_id", "method"]).loc[("ship0_zz10_s", "output_error"), "K"]
+    k_new = after["kt_estimates"].set_index(["trial_id", "method"]).loc[("ship0_zz10_s", "output_error"), "K"]
+    assert k_old != k_new  # re-identified from the new content
+
+
+def test_a_second_concurrent_run_stops_at_once(tmp_path):
+    out = tmp_path / "out"
+    with RunLock(out):
+        t0 = time.perf_counter()
+        with pytest.raises(RunLockedError, match="another seatrial run"):
+            RunLock(out).acquire()
+        assert time.perf_counter() - t0 < 1.0
+
+
+def test_a_stale_lock_of_a_killed_run_is_recovered(tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    proc = subprocess.Popen([sys.executable, "-c", "pass"])
+    proc.wait()  # a pid that is certainly dead now
+    (out / ".seatrial.lock").write_text(f'{{"pid": {proc.pid}, "host": "{os.uname().nodename}", "started": 0}}')
+    lock = RunLock(out).acquire()
+    assert lock.recovered_stale
+    lock.release()
+    assert not (out / ".seatrial.lock").exists()
+
+
+def test_dask_local_cluster_gives_the_same_tables(archive, reference, tmp_path):
+    out_ref, _, snap_ref = reference
+    out = tmp_path / "dask"
+    _run(archive, out, executor="dask", workers=2)
+    assert_same_tables(snap_ref, snapshot(out))
+
+
+def test_local_process_pool_gives_the_same_tables(archive, reference, tmp_path):
+    out_ref, _, snap_ref = reference
+    out = tmp_path / "local"
+    _run(archive, out, executor="local", workers=2, batch_size=1)
+    assert_same_tables(snap_ref, snapshot(out))
+
+
+def test_sigkill_at_random_moments_then_rerun_gives_the_same_tables(archive, reference, tmp_path):
+    _, _, snap_ref = reference
+    out = tmp_path / "crash"
+    rng = np.random.default_rng(7)  # seeded kill moments
+    cmd = [sys.executable, "-m", "pipeline", "run", str(archive), "--out", str(out),
+           "--no-progress", "--traces", "all", "--executor", "local", "--workers", "2", "-q"]
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    kills = 0
+    for delay in rng.uniform(0.3, 4.0, size=6):
+        proc = subprocess.Popen(cmd, cwd=REPO, env=env, start_new_session=True,
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        try:
+            proc.wait(timeout=delay)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+            kills += 1
+    assert kills >= 5, "the run finished before it could be killed: raise the archive size"
+    done = subprocess.run(cmd, cwd=REPO, env=env, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert_same_tables(snap_ref, snapshot(out))
+    leftovers = [p for p in out.rglob("*") if ".tmp" in p.name]
+    assert not leftovers
+    for p in out.rglob("*.parquet"):
+        pd.read_parquet(p)  # every visible Parquet is complete
+
+
+def test_schema_version_newer_than_the_code_is_refused(tmp_path):
+    path = tmp_path / "fleet.duckdb"
+    con = db.open_database(path)
+    con.execute("UPDATE schema_meta SET value = '999' WHERE key = 'version'")
+    con.close()
+    with pytest.raises(db.DatabaseError, match="newer than this seatrial"):
+        db.open_database(path)
