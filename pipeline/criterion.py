@@ -231,12 +231,17 @@ def record_criterion(frame, detection, vessel: Vessel, trial_id: str | None = No
     speed. Both constraints; variants ``raw`` and ``wave_filtered`` (r through
     :func:`~pipeline.physics.hasegawa.wave_filter_yaw_rate`). A segment too
     short or without a signal gives a row with status != 'ok' and a reason.
-    ``trial_id`` defaults to ``frame.attrs['trial_id']``; it is needed for the key.
+    ``trial_id`` (for ``criterion_id``) defaults to ``frame.attrs['trial_id']``, else the
+    key uses the record's first timestamp (deterministic); the caller adds ``trial_id``.
     """
     trial_id = trial_id if trial_id is not None else frame.attrs.get("trial_id")
-    if not trial_id:
+    if trial_id:
+        key = str(trial_id)
+    elif "timestamp" in frame and len(frame):
+        key = "start=" + str(frame["timestamp"].iloc[0])  # deterministic fallback, unique per vessel
+    else:
         raise ValueError("Parameter `trial_id`: needed to build criterion_id "
-                         "(pass it or set frame.attrs['trial_id'])")
+                         "(pass it, set frame.attrs['trial_id'] or give the frame a timestamp)")
     kind = detection.kind
     if kind not in ("zigzag", "course_keeping"):
         return []
@@ -271,7 +276,7 @@ def record_criterion(frame, detection, vessel: Vessel, trial_id: str | None = No
         for variant, (r, reason) in variants.items():
             for c, w in ws.items():
                 row = _blank_row(
-                    criterion_id=f"{vessel.id}/{trial_id}/record/{c}/{variant}/{i}",
+                    criterion_id=f"{vessel.id}/{key}/record/{c}/{variant}/{i}",
                     vessel_id=vessel.id, trial_id=trial_id, scope="record", record_kind=kind,
                     constraint=c, variant=variant, segment=i, t_start=t0, t_end=t1,
                     speed_mps=speed, lambda1=w.lambda1, lambda2=w.lambda2, lambda3=w.lambda3,
