@@ -110,7 +110,7 @@ def write_trace(path: str | os.PathLike, *, vessel, trial_id: str, frame, detect
                 kt_rows: Iterable[Mapping[str, Any]] = (),
                 simulations: Mapping[str, Any] | None = None,
                 events: Iterable[tuple] = (), gap: Mapping[str, Any] | None = None,
-                properties: Mapping[str, Any] | None = None) -> Path:
+                properties: Mapping[str, Any] | None = None, utc_timeline: bool = True) -> Path:
     """Write one trial's rerun trace to ``path`` (atomically) and return ``path``.
 
     Parameters
@@ -130,6 +130,8 @@ def write_trace(path: str | os.PathLike, *, vessel, trial_id: str, frame, detect
         t None/NaN puts the event at the first sample
     gap : model-gap information for this trial (shown in the properties document)
     properties : trial and vessel properties (shown in the properties document)
+    utc_timeline : also log every row on the ``utc`` timeline (wall-clock time from
+        ``timestamp``); about +27 % file size for a frame-length series
 
     Raises
     ------
@@ -159,7 +161,7 @@ def write_trace(path: str | os.PathLike, *, vessel, trial_id: str, frame, detect
         has_speed = "speed_mps" in frame and bool(np.isfinite(_col(frame, "speed_mps")).any())
         rec.save(tmp, default_blueprint=_blueprint(has_speed=has_speed))
         rec.send_recording_name(f"{getattr(vessel, 'id', '?')} / {trial_id}")
-        utc = _utc_ns(frame)
+        utc = _utc_ns(frame) if utc_timeline else None
         if utc is not None and n:
             rec.send_recording_start_time_nanos(int(utc[0]))
         _log_frame(rec, rr, frame, t, heading, utc, sims, has_speed)
@@ -171,7 +173,7 @@ def write_trace(path: str | os.PathLike, *, vessel, trial_id: str, frame, detect
                                 media_type=rr.MediaType.MARKDOWN),
                 static=True)
         rec.flush()
-        rec.disconnect()
+        rec.disconnect()  # closes the file sink: the file is complete
         os.replace(tmp, path)
     except BaseException:
         try:
@@ -179,7 +181,28 @@ def write_trace(path: str | os.PathLike, *, vessel, trial_id: str, frame, detect
         finally:
             tmp.unlink(missing_ok=True)
         raise
+    finally:
+        del rec
+        _cleanup_recordings()
     return path
+
+
+def _cleanup_recordings() -> None:
+    """Free the native threads of dropped recordings.
+
+    rerun keeps a dropped Python RecordingStream's batcher and stream threads
+    alive until an explicit sweep (rerun issue #2116; ``rr.init`` does the same
+    sweep). Without it a worker keeps 4 idle threads per trace written; with it,
+    2 remain per trace: those of the in-memory blueprint stream that
+    ``save(default_blueprint=...)`` creates, which 0.41 never releases.
+    """
+    try:
+        import rerun_bindings
+    except ImportError:  # pragma: no cover - rerun-sdk always ships it
+        return
+    cleanup = getattr(rerun_bindings, "flush_and_cleanup_orphaned_recordings", None)
+    if cleanup is not None:
+        cleanup()
 
 
 def _col(frame, name: str) -> np.ndarray:

@@ -216,3 +216,24 @@ def test_viewer_command_and_no_display(tmp_path):
             traces.open_viewer(f, env={})
     with pytest.raises(FileNotFoundError):
         traces.open_viewer(tmp_path / "missing.rrd", env={})
+
+
+def _native_threads() -> int | None:
+    try:
+        with open("/proc/self/status") as fh:
+            return int(next(line for line in fh if line.startswith("Threads:")).split()[1])
+    except (OSError, StopIteration):
+        return None
+
+
+def test_threads_released_per_trace(tmp_path, trial):
+    # rerun 0.41 keeps 2 idle threads per saved blueprint (see traces._cleanup_recordings);
+    # the data recording's threads must be freed, else 4 per trace remain.
+    frame = trial.frame.iloc[:50]
+    traces.write_trace(tmp_path / "warm.rrd", vessel=trial.vessel, trial_id="warm", frame=frame)
+    before = _native_threads()
+    if before is None:
+        pytest.skip("no /proc/self/status")
+    for k in range(5):
+        traces.write_trace(tmp_path / f"{k}.rrd", vessel=trial.vessel, trial_id=f"k{k}", frame=frame)
+    assert _native_threads() - before <= 2 * 5
