@@ -264,6 +264,7 @@ def parse_nmea(data: bytes) -> NmeaParse:
     code = np.zeros(nlines, dtype=np.int64)
     for k in (3, 4, 5):
         code = (code << 8) | _byte_at(buf, sidx_c + k).astype(np.int64)
+    checksum_ok = ok.copy()
     ok &= (_byte_at(buf, sidx_c + 6) == _COMMA) | (sidx_c + 6 == star_c)
     cpos = np.flatnonzero(buf == _COMMA).astype(np.int64)
 
@@ -373,7 +374,7 @@ def parse_nmea(data: bytes) -> NmeaParse:
             d["fix_s"] = np.where(date_ok, days * 86400.0 + tod, np.nan)
         sentences[name] = d
 
-    lines_other = int((ok & ~known).sum())
+    lines_other = int((checksum_ok & ~known).sum())
     result = NmeaParse(lines_total=nlines, lines_bad=lines_bad, lines_other=lines_other,
                        truncated_last=truncated_last, time_source=None, sentences=sentences)
     n_tag = int(np.isfinite(line_time[tag_rows]).sum()) if tag_rows.size else 0
@@ -409,7 +410,8 @@ def _fix_times(res: NmeaParse, nlines: int) -> np.ndarray | None:
     over the interval between the fixes: a fix line sits at the index of the
     next heading sample, and the sample time is interpolated linearly in the
     sample index (extrapolated with the nearest interval's rate outside).
-    Every other line takes the time of the heading sample it follows.
+    Every other line takes the time of the heading sample it follows (of the
+    next one when a fix came in between, as VTG right after RMC).
     """
     fix_lines, fix_t = [], []
     for name in ("RMC", "ZDA"):
@@ -437,7 +439,14 @@ def _fix_times(res: NmeaParse, nlines: int) -> np.ndarray | None:
     if not is_head.any():  # no heading: spread the lines themselves
         is_head[:] = True
     before = np.cumsum(is_head) - is_head  # heading lines strictly before each line
-    sample_pos = np.where(is_head, before, before - 1).astype(np.float64)  # others follow their sample
+    # A line belongs to the sample of the last heading line before it, unless a fix
+    # came in between: then it belongs with the fix to the next sample.
+    is_fix = np.zeros(nlines, dtype=bool)
+    is_fix[fl] = True
+    anchor = np.where(is_head | is_fix, np.arange(nlines), -1)
+    np.maximum.accumulate(anchor, out=anchor)
+    after_fix = (anchor >= 0) & is_fix[np.maximum(anchor, 0)]
+    sample_pos = np.where(is_head | after_fix, before, before - 1).astype(np.float64)
     fix_pos = before[fl].astype(np.float64)
     keep = np.concatenate(([True], np.diff(fix_pos) > 0))
     fix_pos, ft = fix_pos[keep], ft[keep]

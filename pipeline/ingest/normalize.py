@@ -272,10 +272,10 @@ def normalize(raw: RawSignals, path: str, vessel: Vessel, min_duration_s: float 
     stw = sig["stw_mps"] if sig["stw_mps"] is not None else nan
     speed = np.where(np.isfinite(stw), stw, sog)
 
-    t0 = t[0]
-    ts = pd.to_datetime(np.round(t * 1e6).astype(np.int64), unit="us", utc=True)
+    t_us = np.round(t * 1e6).astype(np.int64)  # whole microseconds: t is exact to 1 us
+    ts = pd.to_datetime(t_us, unit="us", utc=True)
     frame = pd.DataFrame({
-        "t": t - t0,
+        "t": (t_us - t_us[0]) / 1e6,
         "timestamp": ts,
         "heading_deg": heading,
         "rudder_deg": rudder,

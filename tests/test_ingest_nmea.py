@@ -1,0 +1,209 @@
+"""NMEA 0183 ingest: the vectorised parser against pynmea2 (the oracle, tests only),
+TAG/ISO/RMC time sources, checksums, CRLF/LF, and the canonical frame."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pynmea2
+import pytest
+from ingest_helpers import (EPOCH_2026, checksum, nmea_lines, sentence, tag, vessel, zigzag)
+
+from pipeline.columns import validate_frame
+from pipeline.ingest import ingest_file
+from pipeline.ingest.nmea import parse_decimal, parse_nmea
+from pipeline.vessel import KNOT, TrialMeta
+
+
+def _realistic_lines() -> list[str]:
+    """A mixed log: several talkers, all sentence types, empty fields, invalid statuses."""
+    tr = zigzag(duration_s=120.0, rate_hz=2.0, seed=3)
+    lines = nmea_lines(tr, "tag", rate_hz=2.0)
+    extra = [
+        "GPGGA,100000.00,5400.1234,N,01000.5678,E,1,08,0.9,12.3,M,46.9,M,,",
+        "GNGGA,100001.50,3348.0000,S,15112.5000,W,2,10,0.8,5.0,M,20.0,M,,",
+        "VWVHW,123.4,T,120.1,M,12.3,N,22.8,K",
+        "VWVHW,,T,,M,,N,18.5,K",
+        "GPZDA,100002.00,02,03,2026,00,00",
+        "IIHDT,0.0,T", "IIHDT,359.9,T",
+        "AGRSA,,V,-3.5,A", "AGRSA,-12.3,A,-12.1,A", "AGRSA,4.0,V,,V",
+        "TIROT,-0.5,A", "TIROT,25.0,V", "HEROT,,A",
+        "GPVTG,359.9,T,,M,0.1,N,0.2,K,A", "GPVTG,10.0,T,8.0,M,,N,20.0,K,A",
+        "GPRMC,235959.99,A,0000.0010,S,17959.9990,W,0.0,0.0,311299,,,A",
+        "GPRMC,100003.00,V,,,,,,,020326,,,N",
+    ]
+    lines += [tag(f"c:{int(EPOCH_2026 * 1000) + 500 * k}") + sentence(b) for k, b in enumerate(extra)]
+    return lines
+
+
+def _f(x) -> float:
+    return float("nan") if x in (None, "") else float(x)
+
+
+def _same(a: float, b: float) -> bool:
+    return (math.isnan(a) and math.isnan(b)) or a == b
+
+
+def test_every_field_equals_pynmea2():
+    lines = _realistic_lines()
+    res = parse_nmea(("\r\n".join(lines) + "\r\n").encode())
+    assert res.lines_bad == 0 and res.lines_total == len(lines)
+    checked = 0
+    for name, d in res.sentences.items():
+        for j, line_no in enumerate(d["line"]):
+            msg = pynmea2.parse(lines[line_no].rpartition("\\")[2], check=True)
+            assert msg.sentence_type == name
+            if name == "HDT":
+                pairs = [(d["heading_deg"][j], _f(msg.heading))]
+            elif name == "ROT":
+                ok = msg.status == "A"
+                pairs = [(d["rot_deg_min"][j], _f(msg.rate_of_turn) if ok else math.nan)]
+            elif name == "RSA":
+                stbd = _f(msg.rsa_starboard) if msg.rsa_starboard_status == "A" else math.nan
+                port = _f(msg.rsa_port) if msg.rsa_port_status == "A" else math.nan
+                pairs = [(d["rudder_stbd_deg"][j], stbd), (d["rudder_port_deg"][j], port),
+                         (d["rudder_deg"][j], stbd if not math.isnan(stbd) else port)]
+            elif name == "VTG":
+                kts = _f(msg.spd_over_grnd_kts)
+                if math.isnan(kts):
+                    kts = _f(msg.spd_over_grnd_kmph) / 1.852
+                pairs = [(d["cog_deg"][j], _f(msg.true_track)), (d["sog_kn"][j], kts)]
+            elif name == "VHW":
+                kts = _f(msg.water_speed_knots)
+                if math.isnan(kts):
+                    kts = _f(msg.water_speed_km) / 1.852
+                pairs = [(d["stw_kn"][j], kts)]
+            elif name == "RMC":
+                ok = msg.status == "A"
+                fix = msg.datetime.timestamp()
+                pairs = [(d["fix_s"][j], fix),
+                         (d["sog_kn"][j], _f(msg.spd_over_grnd) if ok else math.nan),
+                         (d["cog_deg"][j], _f(msg.true_course) if ok else math.nan)]
+                if ok:  # pynmea2's latitude/longitude: same ddmm.mmmm conversion (to 1e-12 deg)
+                    assert d["lat_deg"][j] == pytest.approx(msg.latitude, abs=1e-12)
+                    assert d["lon_deg"][j] == pytest.approx(msg.longitude, abs=1e-12)
+            elif name == "GGA":
+                assert d["lat_deg"][j] == pytest.approx(msg.latitude, abs=1e-12)
+                assert d["lon_deg"][j] == pytest.approx(msg.longitude, abs=1e-12)
+                pairs = []
+            elif name == "ZDA":
+                pairs = [(d["fix_s"][j], msg.datetime.timestamp())]
+            else:  # THS: pynmea2 1.19 does not know it (tested below)
+                continue
+            for ours, theirs in pairs:
+                # RMC fix time: microseconds of a float64 unix time (1e-6 s)
+                assert _same(ours, theirs) or abs(ours - theirs) < 1e-6, (name, lines[line_no], ours, theirs)
+            checked += 1
+    assert checked == len(lines)  # every line of the log compared
+
+
+def test_ths_and_statuses():
+    body = ["HETHS,123.4,A", "HETHS,124.0,V", "HETHS,,A"]
+    res = parse_nmea("\n".join(tag(f"c:{1772445600 + i}") + sentence(b) for i, b in enumerate(body)).encode())
+    np.testing.assert_array_equal(res.sentences["THS"]["heading_deg"], [123.4, np.nan, np.nan])
+
+
+def test_parse_decimal_equals_python_float():
+    texts = ["0", "-0.5", "+12.25", "123.456789", "007.10", "", "1.2.3", "12a", "-", ".5", "5.", "359.99"]
+    data = ",".join(texts).encode()
+    buf = np.frombuffer(data, np.uint8)
+    starts, pos = [], 0
+    for t in texts:
+        starts.append(pos)
+        pos += len(t) + 1
+    a = np.array(starts)
+    b = a + np.array([len(t) for t in texts])
+    got = parse_decimal(buf, a, b)
+    for t, g in zip(texts, got):
+        try:
+            want = float(t) if t not in ("", "-") and t.count(".") <= 1 else math.nan
+        except ValueError:
+            want = math.nan
+        assert _same(g, want), (t, g, want)
+
+
+def test_checksums_dropped_and_counted():
+    lines = _realistic_lines()
+    good = len(lines)
+    bad_sentence = sentence("HEHDT,10.0,T")[:-2] + "00"
+    tag_text = "c:1772445600000"
+    bad_tag = f"\\{tag_text}*{int(checksum(tag_text), 16) ^ 1:02X}\\" + sentence("HEHDT,11.0,T")
+    lowercase_ok = sentence("HEHDT,12.0,T").lower().replace("$hehdt", "$HEHDT")  # hex in lower case is fine
+    res = parse_nmea("\n".join(lines + [bad_sentence, bad_tag, lowercase_ok, "garbage line"]).encode())
+    assert res.lines_total == good + 4
+    assert res.lines_bad == 3  # bad sentence checksum, bad TAG checksum, not NMEA
+
+
+def test_crlf_and_lf_give_the_same_result():
+    lines = _realistic_lines()
+    a = parse_nmea(("\r\n".join(lines) + "\r\n").encode())
+    b = parse_nmea(("\n".join(lines) + "\n").encode())
+    for name in a.sentences:
+        for k in a.sentences[name]:
+            np.testing.assert_array_equal(a.sentences[name][k], b.sentences[name][k])
+
+
+def test_other_sentences_counted_and_skipped():
+    lines = [tag("c:1772445600") + sentence(b) for b in ("GPGSV,3,1,11,03,03,111,00", "HEHDT,10.0,T",
+                                                           "PSXN,23,1,2", "AIVDM,1,1,,A,13aG?P0P00PD;88MD5MTDww@2<0L,0")]
+    res = parse_nmea("\n".join(lines).encode())
+    assert res.lines_other == 3 and res.lines_bad == 0
+    assert res.sentences["HDT"]["heading_deg"].tolist() == [10.0]
+
+
+@pytest.mark.parametrize("style,ext,source", [("tag", ".nmea", "nmea_tag"), ("iso", ".log", "nmea_iso"),
+                                              ("bare", ".txt", "nmea_rmc")])
+def test_ingest_nmea_variants(tmp_path, style, ext, source):
+    tr = zigzag(duration_s=200.0, psi0=355.0)
+    p = tmp_path / f"trial{ext}"
+    p.write_text("\r\n".join(nmea_lines(tr, style)) + "\r\n")
+    res = ingest_file(p, vessel(), TrialMeta())
+    f = res.frame
+    assert res.source_format == source
+    assert validate_frame(f) == []
+    assert res.lines_bad == 0 and res.warnings == []
+    assert res.sample_rate_hz == pytest.approx(10.0, rel=1e-9)
+    # times to the microsecond (the stamps are whole milliseconds; RMC spreads samples evenly)
+    np.testing.assert_allclose(f["t"], tr.t, atol=1e-6)
+    assert f["timestamp"].iloc[0].timestamp() == pytest.approx(EPOCH_2026, abs=1e-6)
+    # heading wraps through 360 in the file and is unwrapped here
+    assert f["heading_deg"].max() > 360.0
+    assert np.abs(np.diff(f["heading_deg"])).max() < 1.0
+    np.testing.assert_allclose(np.mod(f["heading_deg"], 360.0), tr.heading, atol=1e-9)
+    np.testing.assert_array_equal(f["rudder_deg"], tr.rudder)
+    np.testing.assert_allclose(f["yaw_rate_deg_s"], tr.rot / 60.0, rtol=1e-12)
+    assert not f["yaw_rate_derived"].any()
+    # SOG from VTG at 1 Hz, interpolated to the samples (exact at the fixes) [m/s]
+    np.testing.assert_allclose(f["sog_mps"].to_numpy()[::10], tr.sog_kn[::10] * KNOT, rtol=1e-12)
+    assert np.isfinite(f["lat_deg"]).all() and np.isfinite(f["speed_mps"]).all()
+
+
+def test_tag_unix_seconds_and_talkers(tmp_path):
+    tr = zigzag(duration_s=100.0, rate_hz=1.0)
+    lines = []
+    for i in range(tr.t.size):
+        stamp = tag(f"c:{int(EPOCH_2026 + tr.t[i])}")
+        lines += [stamp + sentence(f"GPHDT,{tr.heading[i]:.1f},T"), stamp + sentence(f"IIRSA,{tr.rudder[i]:.1f},A,,V")]
+    p = tmp_path / "s.nmea"
+    p.write_text("\n".join(lines) + "\n")
+    res = ingest_file(p, vessel(), TrialMeta())
+    np.testing.assert_allclose(res.frame["t"], tr.t, atol=1e-9)
+    assert res.frame["yaw_rate_derived"].all()
+    assert any("derived from heading" in w for w in res.warnings)
+
+
+def test_bare_nmea_timed_by_zda(tmp_path):
+    tr = zigzag(duration_s=120.0, rate_hz=5.0)
+    lines = []
+    for i in range(tr.t.size):
+        if i % 5 == 0:
+            s = int(tr.t[i])
+            lines.append(sentence(f"GPZDA,10{s // 60:02d}{s % 60:02d}.00,02,03,2026,00,00"))
+        lines += [sentence(f"HEHDT,{tr.heading[i]:.1f},T"), sentence(f"AGRSA,,V,{tr.rudder[i]:.1f},A")]
+    p = tmp_path / "z.txt"
+    p.write_text("\n".join(lines))
+    res = ingest_file(p, vessel(), TrialMeta())
+    assert res.source_format == "nmea_rmc"
+    np.testing.assert_allclose(res.frame["t"], tr.t, atol=1e-6)
+    np.testing.assert_array_equal(res.frame["rudder_deg"], tr.rudder)  # port sensor used
