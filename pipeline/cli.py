@@ -15,7 +15,7 @@ import typer
 
 from pipeline.errors import SeatrialError
 
-app = typer.Typer(add_completion=False, no_args_is_help=True,
+app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="seatrial: sea-trial archives -> Nomoto K/T, Hasegawa's J, IMO checks, model gaps.")
 
 OUT_OPT = typer.Option(Path("out"), "--out", "-o", help="Output folder (fleet.duckdb, normalized/, traces/).")
@@ -155,8 +155,9 @@ def show(trial_id: str = typer.Argument(..., help="Trial id (file stem)."),
 
     try:
         open_viewer(path)
-    except SeatrialError as exc:
+    except (SeatrialError, RuntimeError, FileNotFoundError) as exc:  # no display, no viewer binary
         _fatal(str(exc))
+    typer.echo(f"opened the rerun viewer on {path}")
 
 
 @app.command()
@@ -174,7 +175,18 @@ def gaps(out: Path = OUT_OPT,
 
 
 def main() -> None:
-    app()
+    """Console entry: a fatal error is one line naming what failed, never a bare traceback
+    (set SEATRIAL_DEBUG=1 to see the traceback)."""
+    import os
+
+    try:
+        app()
+    except Exception as exc:  # noqa: BLE001 - the last line of defence for the CLI
+        if os.environ.get("SEATRIAL_DEBUG"):
+            raise
+        typer.echo(f"error: internal error: {type(exc).__name__}: {exc} "
+                   f"(rerun with SEATRIAL_DEBUG=1 for the traceback)", err=True)
+        sys.exit(1)
 
 
 if __name__ == "__main__":

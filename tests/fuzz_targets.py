@@ -1,0 +1,102 @@
+"""Fuzz targets for the raw-file readers (issue #7 item 5), shared by the test
+suite (a few hundred examples) and `make fuzz` (10^4 and more).
+
+Property: whatever the bytes, ``ingest_file`` returns an IngestResult or raises
+the project's TrialDataError; never another exception, never a hang.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+from hypothesis import strategies as st
+
+from pipeline.errors import TrialDataError
+from pipeline.ingest import IngestResult, ingest_file
+from pipeline.physics.zigzag import LinearNomoto
+from pipeline.simulate import simulate_zigzag_record, write_canonical_csv, write_nmea_bare, write_nmea_iso, write_nmea_tag
+from pipeline.vessel import TrialMeta, parse_vessel
+
+VESSEL = parse_vessel({"id": "fz", "name": "fuzz", "hull_form": "cargo", "lpp_m": 150.0, "beam_m": 21.0,
+                       "draught_m": 8.5, "block_coefficient": 0.7, "speed_kn": 15.0,
+                       "rudder_area_m2": 26.0})
+MAX_SECONDS = 5.0  # a reader taking longer than this on a ~100 kB input counts as a hang
+
+
+@lru_cache(maxsize=None)
+def valid_files() -> dict[str, bytes]:
+    """Valid raw files of each reader, 3 minutes at 1 Hz (forward model, fixed seed)."""
+    rec = simulate_zigzag_record(LinearNomoto(0.08, 40.0), 10, rate_hz=1.0, n_executes=3,
+                                 rng=np.random.default_rng(0))
+    out = {}
+    with tempfile.TemporaryDirectory() as d:
+        for name, (writer, ext) in {"tag": (write_nmea_tag, ".nmea"), "iso": (write_nmea_iso, ".log"),
+                                    "bare": (write_nmea_bare, ".txt"),
+                                    "csv": (write_canonical_csv, ".csv")}.items():
+            p = Path(d) / f"x{ext}"
+            writer(p, rec)
+            out[ext] = p.read_bytes()
+    return out
+
+
+def check_ingest(data: bytes, suffix: str) -> None:
+    """The fuzz property for one input."""
+    with tempfile.TemporaryDirectory() as d:
+        p = Path(d) / f"fuzz{suffix}"
+        p.write_bytes(data)
+        t0 = time.perf_counter()
+        try:
+            res = ingest_file(p, VESSEL, TrialMeta())
+        except TrialDataError as exc:
+            assert str(p) in str(exc), f"error does not name the file: {exc}"
+            res = None
+        elapsed = time.perf_counter() - t0
+        assert elapsed < MAX_SECONDS, f"reader took {elapsed:.1f} s"
+        if res is not None:
+            assert isinstance(res, IngestResult)
+            t = res.frame["t"].to_numpy()
+            assert np.all(np.diff(t) > 0), "time must be strictly increasing"
+            assert np.isfinite(res.frame["heading_deg"]).all()
+
+
+SUFFIXES = st.sampled_from([".nmea", ".log", ".txt", ".csv"])
+
+
+@st.composite
+def mutated(draw):
+    """A valid file with random byte edits, line deletions, duplications and a truncation."""
+    suffix = draw(SUFFIXES)
+    data = bytearray(valid_files()[suffix])
+    for _ in range(draw(st.integers(0, 30))):
+        kind = draw(st.sampled_from(["flip", "insert", "delete", "dupline", "swap"]))
+        if not data:
+            break
+        i = draw(st.integers(0, len(data) - 1))
+        if kind == "flip":
+            data[i] = draw(st.integers(0, 255))
+        elif kind == "insert":
+            data[i:i] = draw(st.binary(min_size=1, max_size=20))
+        elif kind == "delete":
+            del data[i:i + draw(st.integers(1, 200))]
+        elif kind == "dupline":
+            j = data.find(b"\n", i)
+            k = data.rfind(b"\n", 0, i)
+            if j > k >= 0:
+                data[j:j] = data[k:j]
+        elif kind == "swap":
+            j = draw(st.integers(0, len(data) - 1))
+            a, b = sorted((i, j))
+            n = min(50, b - a)
+            data[a:a + n], data[b:b + n] = data[b:b + n], data[a:a + n]
+    if draw(st.booleans()):
+        data = data[:draw(st.integers(0, len(data)))]
+    return bytes(data), suffix
+
+
+random_bytes = st.tuples(st.binary(max_size=4000), SUFFIXES)
+random_text = st.tuples(st.text(alphabet=st.sampled_from(list("$*,.\\:0123456789ABCDEFGHRTSVZ-\r\n;")),
+                                max_size=3000).map(lambda s: s.encode()), SUFFIXES)
