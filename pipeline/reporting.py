@@ -46,7 +46,7 @@ def trial_events(detection, warnings) -> list[tuple[float, str, str]]:
         te = p.get("t_execute_s", p.get("t2_s"))
         if te is not None and np.isfinite(te):
             ev.append((float(te), "INFO", f"execute {p.get('reversal', '')}: rudder ordered"))
-        tm = p.get("t_max_s")
+        tm = p.get("t_extreme_s", p.get("t_max_s"))
         ov = p.get("overshoot_deg", p.get("imo_overshoot_deg"))
         if tm is not None and ov is not None and np.isfinite(tm):
             ev.append((float(tm), "INFO", f"overshoot {p.get('reversal', '')}: {ov:.2f} deg"))

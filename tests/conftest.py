@@ -20,3 +20,15 @@ def marin_dir() -> Path:
     if not MARIN_DIR.is_dir():
         pytest.fail(f"the MARIN KVLCC2 data must be at {MARIN_DIR} (../shared/data/kvlcc2_marin)")
     return MARIN_DIR
+
+
+@pytest.fixture(scope="session")
+def sample_run(tmp_path_factory):
+    """The whole pipeline run once on the committed sample_trials/ (real DuckDB file,
+    real traces). Returns (out_dir, RunSummary). Tests must not modify it: copy first."""
+    from pipeline import runner
+
+    out = tmp_path_factory.mktemp("sample_out")
+    summary = runner.run(runner.RunOptions(archive=SAMPLE_TRIALS, out=out, executor="local",
+                                           workers=2, traces="flagged"))
+    return out, summary
