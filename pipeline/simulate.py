@@ -94,10 +94,25 @@ class TrialRecord:
 
 def _plant_description(plant) -> dict:
     desc = {"class": type(plant).__name__, "repr": repr(plant)}
-    for k in ("K", "T", "delta_r_deg"):
-        if hasattr(plant, k):
-            desc[k] = float(getattr(plant, k))
+    for k, v in getattr(plant, "__dict__", {}).items():
+        if isinstance(v, (int, float)) and not isinstance(v, bool):
+            desc[k] = float(v)
+        elif isinstance(v, str):
+            desc[k] = v
+        elif isinstance(v, tuple) and all(isinstance(x, (int, float)) for x in v):
+            desc[k] = [float(x) for x in v]
+    if hasattr(plant, "effect"):
+        desc["effect"] = str(plant.effect)
     return desc
+
+
+def _plant_speed(plant, t, r, speed_mps) -> np.ndarray:
+    """Speed [m/s]: the plant's own speed-loss trace when it has one, else constant."""
+    if getattr(plant, "speed_loss", None) and hasattr(plant, "speed_trace"):
+        return np.asarray(plant.speed_trace(t, r), dtype=float)
+    if callable(getattr(plant, "speed_mps", None)):
+        return np.asarray(plant.speed_mps(t, r), dtype=float)
+    return np.full(t.size, float(speed_mps))
 
 
 def _quantise(x: np.ndarray, q: float) -> np.ndarray:
@@ -161,7 +176,8 @@ def simulate_zigzag_record(plant, rudder_deg: float, trigger_deg: float | None =
                            rot_noise: float = 0.5, rot_quant: float = 0.1,
                            speed_mps: float = 7.5, speed_noise_kn: float = 0.02,
                            start_heading_deg: float = 0.0, start: datetime = DEFAULT_START,
-                           start_pos: tuple[float, float] = (54.0, 7.0)) -> TrialRecord:
+                           start_pos: tuple[float, float] = (54.0, 7.0),
+                           dt_internal: float = 0.01) -> TrialRecord:
     """A logged zigzag trial: closed-loop Kempf manoeuvre + sensors.
 
     Parameters
@@ -180,34 +196,34 @@ def simulate_zigzag_record(plant, rudder_deg: float, trigger_deg: float | None =
     heading_noise_deg, heading_quant_deg : [deg]  gyro noise (1 sigma) and resolution
     rudder_noise_deg, rudder_quant_deg : [deg]    rudder indicator noise and resolution
     rot_noise, rot_quant : [deg/min]              ROT sensor noise and resolution
-    speed_mps : float [m/s]   ship speed (constant; a plant exposing
-                              ``speed_mps(t, r_deg_s)`` supplies its own speed loss)
+    speed_mps : float [m/s]   ship speed (constant; a plant with a speed-loss model,
+                              ``speed_trace(t, r)`` of pipeline.physics.effects, supplies its own)
     start_heading_deg : [deg] base course psi0; start : UTC datetime of the first sample
+    dt_internal : float [s]   internal step of the closed loop (execute instants snap to it)
     """
     rng = np.random.default_rng() if rng is None else rng
     if not rate_hz > 0:
         raise ValueError(f"Parameter `rate_hz`: must be > 0, got {rate_hz}")
     dt_out = 1.0 / rate_hz
     trig = rudder_deg if trigger_deg is None else trigger_deg
-    n_exec = n_executes
+    n_exec = n_executes if duration_s is None else min(n_executes, 3)  # a short probe first
     delays_all = _draw_delays(helmsman_delay_s, 400, rng)
     for _ in range(8):
         sim = simulate_zigzag(plant, rudder_deg, trig, first_side=first_side, n_executes=n_exec,
                               rudder_rate_deg_s=rudder_rate_deg_s, approach_s=approach_s,
                               helmsman_delay_s=delays_all[:max(n_exec - 1, 1)],
-                              psi0_deg=start_heading_deg, dt_out=dt_out)
+                              psi0_deg=start_heading_deg, dt_out=dt_out, dt=min(dt_internal, dt_out))
         if duration_s is None or sim.t[-1] >= duration_s:
             break
         per_exec = (sim.t[-1] - approach_s) / n_exec
-        n_exec = min(399, int(np.ceil((duration_s - approach_s) / per_exec)) + 2)
+        n_exec = max(n_executes, min(399, int(np.ceil((duration_s - approach_s) / per_exec)) + 2))
     t, psi, r, rud = sim.t, sim.heading_deg, sim.yaw_rate_deg_s, sim.rudder_deg
     if duration_s is not None:
         keep = t <= duration_s + 1e-9
         t, psi, r, rud = t[keep], psi[keep], r[keep], rud[keep]
     executes = sim.execute_times_s[sim.execute_times_s <= t[-1]]
     n_rev = max(executes.size - 1, 0)
-    speed = plant.speed_mps(t, r) if hasattr(plant, "speed_mps") and callable(plant.speed_mps) \
-        else np.full(t.size, float(speed_mps))
+    speed = _plant_speed(plant, t, r, speed_mps)
     noise = dict(heading_noise_deg=heading_noise_deg, heading_quant_deg=heading_quant_deg,
                  rudder_noise_deg=rudder_noise_deg, rudder_quant_deg=rudder_quant_deg,
                  rot_noise=rot_noise, rot_quant=rot_quant, speed_noise_kn=speed_noise_kn)
@@ -239,6 +255,33 @@ def default_autopilot_gains(K: float, T: float, kp: float = 1.5, zeta: float = 0
     """
     kd = (2.0 * zeta * math.sqrt(K * kp * T) - 1.0) / K
     return kp, max(kd, 0.0)
+
+
+def _ck_loop_linear(plant, t, m, n_steps, psi, r, rud, w, wave, wave_r, hn, kp, kd, course,
+                    limit, max_step, delta):
+    """Course-keeping loop for the first-order plant: exact FOH step by step, in place."""
+    from pipeline.physics.nomoto import foh_coefficients
+    h = float(t[1] - t[0])
+    K, T, dr = float(plant.K), float(plant.T), float(plant.delta_r_deg)
+    a, b0, b1 = foh_coefficients(h, K, T)
+    pk, rk = float(psi[0]), float(r[0])
+    wl, wv, wr, hl = w.tolist(), wave.tolist(), wave_r.tolist(), hn.tolist()
+    P, R, D = [pk], [rk], [delta]
+    for k in range(n_steps):
+        i0 = k * m
+        cmd = -kp * (pk + wv[i0] + hl[k] - course) - kd * (rk + wr[i0])
+        cmd = min(max(cmd, -limit), limit)
+        new = delta + min(max(cmd - delta, -max_step), max_step)
+        for j in range(m):
+            d0 = delta + (new - delta) * j / m
+            d1 = delta + (new - delta) * (j + 1) / m
+            u0, u1 = d0 + wl[i0 + j] - dr, d1 + wl[i0 + j + 1] - dr
+            r1 = a * rk + b0 * u0 + b1 * u1
+            pk = pk + K * h * 0.5 * (u0 + u1) - T * (r1 - rk)
+            rk = r1
+            P.append(pk); R.append(rk); D.append(d1)
+        delta = new
+    psi[:] = P; r[:] = R; rud[:] = D
 
 
 def simulate_course_keeping_record(plant, *, duration_s: float = 900.0, rate_hz: float = 2.0,
@@ -301,6 +344,11 @@ def simulate_course_keeping_record(plant, *, duration_s: float = 900.0, rate_hz:
     delta = getattr(plant, "delta_r_deg", 0.0)
     psi[0], r[0], rud[0] = state[0], state[1], delta
     max_step = rudder_rate_deg_s * h
+    if type(plant).__name__ in ("LinearNomoto", "NeutralRudderPlant"):
+        # same exact FOH recursion as pipeline.physics.nomoto, scalar (no per-step array calls)
+        _ck_loop_linear(plant, t, m, n_steps, psi, r, rud, w, wave, wave_r, hn, kp, kd, course_deg,
+                        rudder_limit_deg, max_step, delta)
+        n_steps = 0
     for k in range(n_steps):
         i0 = k * m
         psi_m = psi[i0] + wave[i0] + hn[k]
@@ -316,8 +364,7 @@ def simulate_course_keeping_record(plant, *, duration_s: float = 900.0, rate_hz:
         delta = new
     keep = t <= duration_s + 1e-9
     t, psi, r, rud, wave, wave_r = t[keep], psi[keep], r[keep], rud[keep], wave[keep], wave_r[keep]
-    speed = plant.speed_mps(t, r) if hasattr(plant, "speed_mps") and callable(plant.speed_mps) \
-        else np.full(t.size, float(speed_mps))
+    speed = _plant_speed(plant, t, r, speed_mps)
     noise = dict(heading_noise_deg=heading_noise_deg, heading_quant_deg=heading_quant_deg,
                  rudder_noise_deg=rudder_noise_deg, rudder_quant_deg=rudder_quant_deg,
                  rot_noise=rot_noise, rot_quant=rot_quant, speed_noise_kn=speed_noise_kn)
@@ -525,8 +572,16 @@ def _tag_prefix(rec: TrialRecord, tag_time: str):
 
 
 def _iso(ms: np.ndarray, fmt: str = "%Y-%m-%dT%H:%M:%S") -> pa.Array:
-    """UTC strings with milliseconds ("...:SS.fff") from Unix ms."""
-    return pc.strftime(pa.array(ms.astype("datetime64[ms]")), format=fmt)
+    """UTC strings with milliseconds ("...:SS.fff") from Unix ms.
+
+    strftime runs once per distinct second; the milliseconds are appended.
+    """
+    ms = np.asarray(ms, dtype=np.int64)
+    sec = ms // 1000
+    uniq, inv = np.unique(sec, return_inverse=True)
+    whole = pc.strftime(pa.array((uniq * 1000).astype("datetime64[ms]").astype("datetime64[s]")), format=fmt)
+    frac = pc.utf8_lpad(pc.cast(pa.array(ms - sec * 1000), pa.string()), width=3, padding="0")
+    return _join(pc.take(whole, pa.array(inv)), ".", frac)
 
 
 def write_nmea_tag(path, rec: TrialRecord, *, talkers: dict | None = None, tag_time: str = "s",
@@ -656,3 +711,213 @@ WRITERS = {
     "csv": (write_canonical_csv, "csv"),
     "bridgelog_eu": (write_bridgelog_eu, "csv"),
 }
+
+
+# --------------------------------------------------------------------------- synthetic fleet
+
+# hull forms: L [m], Froude number, C_B, L/B, B/d, K' and T' ranges (realistic, DESIGN.md §2)
+HULLS = {
+    "cargo": dict(lpp=(90, 200), fn=(0.18, 0.24), cb=(0.65, 0.75), lb=(6.5, 7.5), bd=(2.3, 2.7),
+                  kp=(1.6, 2.6), tp=(1.6, 3.0)),
+    "tanker": dict(lpp=(180, 340), fn=(0.13, 0.17), cb=(0.80, 0.85), lb=(5.2, 6.5), bd=(2.5, 3.0),
+                   kp=(1.5, 2.2), tp=(2.5, 4.0)),
+    "container": dict(lpp=(150, 380), fn=(0.20, 0.27), cb=(0.56, 0.66), lb=(6.5, 8.0), bd=(2.6, 3.2),
+                      kp=(2.0, 3.0), tp=(1.5, 2.5)),
+    "ferry": dict(lpp=(80, 200), fn=(0.22, 0.30), cb=(0.55, 0.65), lb=(5.5, 6.5), bd=(3.5, 4.5),
+                  kp=(1.8, 3.0), tp=(1.5, 2.5)),
+    "bulker": dict(lpp=(150, 290), fn=(0.13, 0.17), cb=(0.80, 0.87), lb=(5.8, 6.8), bd=(2.4, 2.9),
+                   kp=(1.5, 2.2), tp=(2.5, 4.0)),
+    "roro": dict(lpp=(120, 220), fn=(0.20, 0.27), cb=(0.55, 0.65), lb=(5.8, 7.0), bd=(3.3, 4.2),
+                 kp=(1.8, 2.8), tp=(1.5, 2.8)),
+}
+ZIGZAG_ANGLES = ((10.0, 10.0), (20.0, 20.0), (10.0, 10.0), (20.0, 20.0), (20.0, 10.0))
+# effects drawn per vessel (shared by its trials) and per trial; nonlinear_damping and
+# speed_loss integrate in pure-Python RK4 (pipeline.physics.effects) and are slow at 10 Hz,
+# so they are off unless asked for (``effects=``).
+FLEET_EFFECTS = ("neutral_rudder", "second_order", "dead_time", "wave_yaw", "heading_drift")
+ALL_EFFECTS = FLEET_EFFECTS + ("nonlinear_damping", "speed_loss")
+
+
+def _u(rng, lo_hi):
+    return float(rng.uniform(*lo_hi))
+
+
+def _fleet_vessel(rng, i: int, effects: Sequence[str]) -> dict:
+    hull = str(rng.choice(sorted(HULLS)))
+    h = HULLS[hull]
+    lpp = round(_u(rng, h["lpp"]), 1)
+    beam = round(lpp / _u(rng, h["lb"]), 2)
+    draught = round(beam / _u(rng, h["bd"]), 2)
+    speed_kn = round(_u(rng, h["fn"]) * math.sqrt(9.81 * lpp) / KNOT, 2)
+    vid = f"v{i:04d}-{hull}"
+    U = speed_kn * KNOT
+    kp_, tp_ = round(_u(rng, h["kp"]), 3), round(_u(rng, h["tp"]), 3)
+    K, T = kp_ * U / lpp, tp_ * lpp / U
+    dr = round(float(rng.normal(0.0, 0.3)), 2) if "neutral_rudder" in effects else 0.0
+    vessel_effects = [e for e in ("second_order", "dead_time", "nonlinear_damping", "speed_loss") if e in effects]
+    veff = str(rng.choice(["none", "none"] + vessel_effects)) if vessel_effects else "none"
+    eff_params: dict[str, float] = {}
+    if veff == "second_order":
+        T2, T3 = T * _u(rng, (0.08, 0.2)), T * _u(rng, (0.1, 0.25))
+        eff_params = {"T1": T - T2 + T3, "T2": T2, "T3": T3}
+    elif veff == "dead_time":
+        eff_params = {"tau_s": round(_u(rng, (0.5, 2.0)), 2)}
+    elif veff == "nonlinear_damping":
+        eff_params = {"alpha": round(_u(rng, (0.2, 1.0)), 3)}
+    elif veff == "speed_loss":
+        eff_params = {"k_u": round(_u(rng, (0.1, 0.4)), 3), "T_u_s": round(_u(rng, (40, 90)), 1)}
+    kp_ap, kd_ap = default_autopilot_gains(K, T)
+    toml = {
+        "id": vid, "name": f"Synthetic {hull} {i:04d}", "hull_form": hull, "lpp_m": lpp,
+        "beam_m": beam, "draught_m": draught, "block_coefficient": round(_u(rng, h["cb"]), 3),
+        "speed_kn": speed_kn, "rudder_area_m2": round(lpp * draught / _u(rng, (45, 65)), 1),
+        "rudder_aspect_ratio": round(_u(rng, (1.4, 2.2)), 2), "rudder_sign": "starboard",
+        "autopilot": {"kp": round(kp_ap, 3), "kd": round(kd_ap, 2)},
+    }
+    talk = str(rng.choice(["HE", "II", "GP"]))
+    return dict(id=vid, hull_form=hull, toml=toml, K=K, T=T, k_prime=kp_, t_prime=tp_, delta_r_deg=dr,
+                speed_mps=U, lpp_m=lpp, vessel_effect=veff, effect_params=eff_params,
+                kp=kp_ap, kd=kd_ap, talkers={"HDT": talk, "ROT": talk, "RSA": str(rng.choice(["AG", "II"])),
+                                             "RMC": "GP", "VTG": "GP", "ZDA": "GP"})
+
+
+def make_plant(K: float, T: float, delta_r_deg: float = 0.0, effect: str = "none",
+               params: dict | None = None, speed_mps: float | None = None):
+    """Plant object for ``effect`` (pipeline.physics.effects), or the linear Nomoto plant."""
+    p = params or {}
+    if effect in ("none", "neutral_rudder"):
+        return LinearNomoto(K=K, T=T, delta_r_deg=delta_r_deg)
+    from pipeline.physics import effects as fx
+    if effect == "second_order":
+        return fx.SecondOrderPlant(K, p["T1"], p["T2"], p["T3"], delta_r_deg)
+    if effect == "dead_time":
+        return fx.DeadTimePlant(K, T, p["tau_s"], delta_r_deg)
+    if effect == "nonlinear_damping":
+        return fx.NorrbinPlant(K, T, p["alpha"], delta_r_deg)
+    if effect == "speed_loss":
+        return fx.SpeedLossPlant(K, T, speed_mps, k_u=p["k_u"], T_u_s=p["T_u_s"], delta_r_deg=delta_r_deg)
+    if effect == "wave_yaw":
+        return fx.WaveYawPlant(K, T, p["amplitude_deg"], p["period_s"], p.get("phase_deg", 0.0), delta_r_deg)
+    if effect == "heading_drift":
+        return fx.HeadingDriftPlant(K, T, p["drift_deg_min"], delta_r_deg)
+    raise ValueError(f"Parameter `effect`: unknown effect {effect!r}; known: none, {', '.join(ALL_EFFECTS)}")
+
+
+def _fleet_trial(job: dict) -> dict:
+    """Simulate and write one trial of the fleet (top level: runs in worker processes too)."""
+    t_start = time.perf_counter()
+    v = job["vessel"]
+    rng = np.random.default_rng(job["seed_seq"])
+    effect, params = v["vessel_effect"], dict(v["effect_params"])
+    if effect == "none":  # trial-scope output effects only on first-order vessels
+        choice = rng.random()
+        if "wave_yaw" in job["effects"] and choice < 0.15:
+            effect = "wave_yaw"
+            params = {"amplitude_deg": round(_u(rng, (0.3, 1.0)), 2), "period_s": round(_u(rng, (6, 12)), 2),
+                      "phase_deg": round(_u(rng, (0, 360)), 1)}
+        elif "heading_drift" in job["effects"] and choice > 0.9:
+            effect = "heading_drift"
+            params = {"drift_deg_min": round(float(rng.choice([-1, 1])) * _u(rng, (0.05, 0.3)), 3)}
+    plant = make_plant(v["K"], v["T"], v["delta_r_deg"], effect, params, v["speed_mps"])
+    common = dict(rng=rng, rate_hz=job["rate_hz"], speed_mps=v["speed_mps"], start=job["start"],
+                  start_pos=(float(rng.uniform(-50, 60)), float(rng.uniform(-170, 170))))
+    course = round(float(rng.uniform(0, 360)), 1)
+    if job["kind"] == "zigzag":
+        rec = simulate_zigzag_record(plant, job["rudder_deg"], job["trigger_deg"], first_side=job["first_side"],
+                                     duration_s=job["duration_s"], helmsman_delay_s=(0.5, 3.0),
+                                     start_heading_deg=course, dt_internal=job["dt_internal"], **common)
+    else:
+        rec = simulate_course_keeping_record(plant, duration_s=job["duration_s"] or 600.0, course_deg=course,
+                                             kp=v["kp"], kd=v["kd"], control_dt_s=1.0, **common)
+    t_sim = time.perf_counter() - t_start
+    fn, ext = WRITERS[job["format"]]
+    folder = Path(job["out_dir"]) / v["id"]
+    path = folder / f"{job['trial_id']}.{ext}"
+    if job["format"].startswith("nmea"):
+        fn(path, rec, talkers=v["talkers"])
+    else:
+        fn(path, rec)
+    meta = {"kind": job["kind"], "rudder_deg": job.get("rudder_deg"), "trigger_deg": job.get("trigger_deg"),
+            "first_side": None if job["kind"] != "zigzag" else ("starboard" if job["first_side"] > 0 else "port"),
+            "format": "bridgelog_eu" if job["format"] == "bridgelog_eu" else None,
+            "date": job["start"].date().isoformat()}
+    write_sidecar(folder / f"{job['trial_id']}.toml", meta)
+    th = rec.truth
+    return {
+        "vessel_id": v["id"], "trial_id": job["trial_id"], "file": f"{v['id']}/{path.name}",
+        "format": job["format"], "kind": job["kind"], "hull_form": v["hull_form"], "lpp_m": v["lpp_m"],
+        "speed_mps": v["speed_mps"], "K": v["K"], "T": v["T"], "k_prime": v["k_prime"], "t_prime": v["t_prime"],
+        "delta_r_deg": v["delta_r_deg"], "effect": effect, "effect_params": params,
+        "rudder_deg": job.get("rudder_deg"), "trigger_deg": job.get("trigger_deg"),
+        "first_side": job.get("first_side"), "psi0_deg": course, "rate_hz": job["rate_hz"],
+        "n_samples": int(rec.t.size), "duration_s": float(rec.t[-1]),
+        "execute_times_s": th.get("execute_times_s"), "helmsman_delays_s": th.get("helmsman_delays_s"),
+        "autopilot_kp": v["kp"] if job["kind"] != "zigzag" else None,
+        "autopilot_kd": v["kd"] if job["kind"] != "zigzag" else None,
+        "size_bytes": path.stat().st_size, "sim_s": t_sim, "total_s": time.perf_counter() - t_start,
+    }
+
+
+def simulate_fleet(out_dir, n_vessels: int, trials_per_vessel: int, seed: int, rate_hz: float = 10.0,
+                   duration_s: float | None = None, formats: Sequence[str] | None = None, *,
+                   effects: Sequence[str] | None = FLEET_EFFECTS, course_keeping_every: int = 6,
+                   workers: int = 1, dt_internal: float = 0.02) -> list[dict]:
+    """Write a synthetic fleet archive ``out_dir/<vessel_id>/{vessel.toml, <trial_id>.<ext>, <trial_id>.toml}``.
+
+    Parameters
+    ----------
+    n_vessels, trials_per_vessel : int   archive size (N x M trials)
+    seed : int                           everything derives from it (same seed, same bytes)
+    rate_hz : float [Hz]                 logging rate
+    duration_s : float [s] or None       record length: zigzags repeat reversals up to it,
+                                         course keeping lasts it (default: natural zigzag, 600 s)
+    formats : names of WRITERS           cycled over the trials (default: all five)
+    effects : effect names               which model effects may be drawn (FLEET_EFFECTS; None or
+                                         () = linear Nomoto only; ALL_EFFECTS adds the slow RK4 ones)
+    course_keeping_every : int           every n-th trial of a vessel is a course-keeping record
+    workers : int                        processes (results do not depend on it)
+    dt_internal : float [s]              internal step of the zigzag loop
+
+    Returns
+    -------
+    list of dict: the truth table, one row per trial (vessel_id, trial_id, file, format,
+    kind, K, T, K', T', delta_r, effect and its parameters, angles, delays, timings).
+    Nothing but the archive is written into ``out_dir``.
+    """
+    formats = tuple(formats or WRITERS)
+    unknown = [f for f in formats if f not in WRITERS]
+    if unknown:
+        raise ValueError(f"Parameter `formats`: unknown {unknown}; known: {sorted(WRITERS)}")
+    effects = tuple(effects or ())
+    bad = [e for e in effects if e not in ALL_EFFECTS]
+    if bad:
+        raise ValueError(f"Parameter `effects`: unknown {bad}; known: {ALL_EFFECTS}")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng([seed, 0])
+    base = datetime(2026, 1, 5, 8, 0, tzinfo=timezone.utc)
+    jobs = []
+    for i in range(n_vessels):
+        v = _fleet_vessel(np.random.default_rng([seed, 1, i]), i, effects)
+        write_vessel_toml(out / v["id"] / "vessel.toml", v["toml"],
+                          header=f"synthetic vessel, pipeline.simulate.simulate_fleet(seed={seed})")
+        day = base + timedelta(days=int(rng.integers(0, 365)))
+        for j in range(trials_per_vessel):
+            ck = course_keeping_every > 0 and j % course_keeping_every == course_keeping_every - 1
+            rud, trig = ZIGZAG_ANGLES[j % len(ZIGZAG_ANGLES)]
+            jobs.append({
+                "vessel": v, "trial_id": f"{v['id']}-t{j:03d}", "seed_seq": [seed, 2, i, j],
+                "kind": "course_keeping" if ck else "zigzag",
+                "rudder_deg": None if ck else rud, "trigger_deg": None if ck else trig,
+                "first_side": None if ck else (1 if (j // 2) % 2 == 0 else -1),
+                "format": formats[(i + j) % len(formats)], "rate_hz": float(rate_hz),
+                "duration_s": duration_s, "start": day + timedelta(minutes=45 * j),
+                "out_dir": str(out), "effects": effects, "dt_internal": dt_internal,
+            })
+    if workers and workers > 1:
+        from concurrent.futures import ProcessPoolExecutor
+        with ProcessPoolExecutor(workers) as ex:
+            rows = list(ex.map(_fleet_trial, jobs, chunksize=max(1, len(jobs) // (workers * 8))))
+    else:
+        rows = [_fleet_trial(j) for j in jobs]
+    return rows

@@ -125,7 +125,7 @@ def process_trial(job: TrialJob) -> TrialResult:
     t4 = time.perf_counter()
     if det is not None:
         try:
-            tables["criterion"] = [dict(r, **ids) for r in criterion.record_criterion(frame, det, job.vessel)]
+            tables["criterion"] = [dict(r, **ids) for r in criterion.record_criterion(frame, det, job.vessel, trial_id=job.trial_id)]
         except Exception as exc:
             warnings.append(f"criterion failed: {type(exc).__name__}: {exc}")
     timings["criterion"] = time.perf_counter() - t4
