@@ -1,0 +1,84 @@
+"""End-to-end fleet benchmark (issue #7): a synthetic fleet of 15-minute 10 Hz
+NMEA trials from ``seatrial simulate``, run end to end with the local executor
+and with Dask (LocalCluster) on this machine; trials per second, a per-stage
+breakdown (summed worker seconds), and the peak memory (largest RSS of any
+process of the run) for 200 and for 1000 trials.
+
+Usage: ``python -m bench fleet`` (env SEATRIAL_BENCH_TRIALS="200,1000" to change sizes).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import resource
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _simulate(root: Path, n_trials: int, seed: int = 11) -> float:
+    from pipeline.simulate import simulate_fleet
+
+    per_vessel = 20
+    n_vessels = max(1, n_trials // per_vessel)
+    t0 = time.perf_counter()
+    simulate_fleet(root, n_vessels, per_vessel, seed, rate_hz=10.0, duration_s=900.0, formats=["nmea_tag"])
+    return time.perf_counter() - t0
+
+
+def _run(archive: Path, out: Path, executor: str, workers: int = 2, traces: str = "flagged") -> dict:
+    """One `seatrial run` in a child process; returns wall time, peak RSS and the summary."""
+    cmd = [sys.executable, "-m", "pipeline", "run", str(archive), "--out", str(out), "--executor", executor,
+           "--workers", str(workers), "--traces", traces, "--no-progress", "-q"]
+    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True,
+                          env=dict(os.environ, PYTHONPATH=str(REPO)))
+    wall = time.perf_counter() - t0
+    if proc.returncode != 0:
+        raise RuntimeError(f"run failed: {proc.stderr[-2000:]}")
+    peak_kb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    summary = json.loads((out / "run_summary.json").read_text())
+    return {"wall_s": wall, "peak_rss_mb": max(peak_kb, before) / 1024.0, "summary": summary,
+            "stdout": proc.stdout.strip()}
+
+
+def main() -> None:
+    sizes = [int(s) for s in os.environ.get("SEATRIAL_BENCH_TRIALS", "200,1000").split(",")]
+    base = Path(tempfile.mkdtemp(prefix="seatrial-fleet-"))
+    try:
+        for n in sizes:
+            arch = base / f"fleet{n}"
+            gen = _simulate(arch, n)
+            n_files = sum(1 for _ in arch.rglob("*.nmea"))
+            size_mb = sum(p.stat().st_size for p in arch.rglob("*")) / 1e6
+            print(f"fleet of {n_files} trials ({size_mb:.0f} MB NMEA) simulated in {gen:.1f} s")
+            for executor in ("local", "dask"):
+                out = base / f"out{n}_{executor}"
+                r = _run(arch, out, executor)
+                s = r["summary"]
+                tps = n_files / r["wall_s"]
+                print(f"  {executor:5s}: {r['wall_s']:.1f} s end to end, {tps:.1f} trials/s, "
+                      f"peak RSS of one process {r['peak_rss_mb']:.0f} MB; {r['stdout']}")
+                stages = {k: v for k, v in s["timings"].items()}
+                line = ", ".join(f"{k} {v:.1f}s" for k, v in sorted(stages.items()))
+                print(f"         stages (worker seconds summed): {line}")
+                if executor == "local":
+                    t0 = time.perf_counter()
+                    r2 = _run(arch, out, executor)
+                    print(f"  no-op rerun over {n_files} unchanged files: {r2['wall_s']:.2f} s "
+                          f"(in-process {r2['summary']['timings']['total']:.2f} s)")
+                shutil.rmtree(out, ignore_errors=True)
+            shutil.rmtree(arch, ignore_errors=True)
+    finally:
+        shutil.rmtree(base, ignore_errors=True)
+
+
+if __name__ == "__main__":
+    main()
