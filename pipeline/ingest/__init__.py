@@ -100,6 +100,8 @@ def nmea_signals(parse: NmeaParse, path: str) -> RawSignals:
     head_src = "HDT" if np.isfinite(s["HDT"]["heading_deg"]).any() else "THS"
     h = s[head_src]
     t = h["time_s"]
+    if not np.isfinite(h["heading_deg"]).any():
+        head_src = "HDT/THS"
     fields = {"heading_deg": f"{head_src} heading", "rudder_deg": "RSA rudder",
               "yaw_rate_deg_s": "ROT rate of turn", "time": f"{parse.time_source} time"}
 
