@@ -1,0 +1,452 @@
+"""Detect stage: zigzag reversals, periods and characteristics (with the
+corrections to the ideal Kempf manoeuvre), course-keeping segments, and the
+IMO MSC.137(76) overshoot verdict.
+
+DESIGN.md §4, Journée (1970) §3-§5. Conventions: angles [deg], times [s],
+rudder positive = bow to starboard, course deviation y = psi - psi0.
+
+Definitions (also used by pipeline.physics.journee.zigzag_characteristics):
+
+- execute i (i = 0 first rudder): start of rudder ramp i, found by fitting a line
+  to the ramp (15-85 % of the swing) and intersecting it with the previous
+  plateau level; |delta_dot| is the line's slope.
+- reversal i >= 1: t1,i = when s_{i-1} y crossed the trigger (local line fit),
+  t2,i = execute i, y_ex,i = y(t2,i), y_max,i = heading extreme after execute i
+  (local cubic fit), IMO overshoot angle = |y_max,i| - trigger.
+- period k (1-based): from trigger crossing 2k-1 to 2k+1, holding the extremes
+  after executes 2k-1 and 2k: y_g = mean of the two, y_a = half their difference,
+  d_a = half the difference of the two rudder plateaus, t_r = 2 d_a / |delta_dot|.
+- ideal manoeuvre (rudder order exactly at the trigger): with dy_i = s_{i-1} y_ex,i
+  - trigger and dt_i = t2,i - t1,i, y_max,ideal,i = y_max,i - s_{i-1} dy_i (Journée
+  §5) and t_p,ideal = t_p - 2 (dt_{2k-1} + dt_{2k}). Under Journée's assumption
+  (yaw acceleration ~ 0 near t1) a delay dt shifts the rest of the half cycle by
+  dy = r dt in heading, so the next trigger is reached dt later again: each
+  delay lengthens the trigger-to-trigger period by 2 dt, not dt (the paper's
+  "t_p - (t2 - t1)" read per half cycle). Verified by simulation in tests/test_detect.py.
+- characteristics: mean over periods 2 and 3 (the first carries the transient);
+  fewer periods are used with a flag.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from pipeline.errors import TrialDataError
+from pipeline.physics.imo import imo_verdict
+from pipeline.vessel import TrialMeta, Vessel
+
+STANDARD_ANGLES = (5.0, 10.0, 15.0, 20.0, 25.0, 30.0, 35.0)
+
+
+@dataclass
+class Detection:
+    kind: str                                   # zigzag | course_keeping | other
+    rudder_nominal_deg: float | None
+    trigger_nominal_deg: float | None
+    first_side: int | None                      # +1 starboard first, -1 port first
+    psi0_deg: float | None
+    periods: list[dict] = field(default_factory=list)          # zigzag_periods rows
+    characteristics: dict | None = None                         # zigzag_characteristics row
+    segments: list[tuple[float, float]] = field(default_factory=list)  # course keeping (t0, t1) [s]
+    warnings: list[str] = field(default_factory=list)
+
+
+# --------------------------------------------------------------------------- small helpers
+def _clean(v):
+    """NaN -> None for table rows; numpy scalars -> Python."""
+    if v is None:
+        return None
+    if isinstance(v, (np.floating, float)):
+        return None if not math.isfinite(float(v)) else float(v)
+    if isinstance(v, (np.integer,)):
+        return int(v)
+    if isinstance(v, np.bool_):
+        return bool(v)
+    return v
+
+
+def _noise_sigma(y: np.ndarray) -> float:
+    """Robust white-noise level [deg] from second differences (MAD)."""
+    if y.size < 5:
+        return 0.0
+    d2 = np.diff(y, 2)
+    return float(np.median(np.abs(d2 - np.median(d2))) / 0.6745 / math.sqrt(6.0))
+
+
+def _line_at(t, y, tc, half_width, min_pts=2):
+    """Value at ``tc`` of a straight line fitted to samples within ``half_width`` of it."""
+    sel = np.nonzero(np.abs(t - tc) <= half_width)[0]
+    if sel.size < min_pts:
+        k = int(np.clip(np.searchsorted(t, tc), 1, t.size - 1))
+        sel = np.arange(max(0, k - 1), min(t.size, k + 1))
+    if sel.size < 2:
+        return float(y[sel[0]])
+    p = np.polyfit(t[sel] - tc, y[sel], 1)
+    return float(p[1])
+
+
+def _crossing(t, y, level, lo, hi, half_width):
+    """First upward crossing of ``level`` by ``y`` in [lo, hi], refined by a local line fit."""
+    sel = np.nonzero((t >= lo) & (t <= hi))[0]
+    if sel.size < 2:
+        return math.nan
+    above = y[sel] >= level
+    k = np.nonzero(above[1:] & ~above[:-1])[0]
+    if k.size == 0:
+        return math.nan
+    i0 = sel[k[0]]
+    ta, tb, ya, yb = t[i0], t[i0 + 1], y[i0], y[i0 + 1]
+    tc = ta + (tb - ta) * (level - ya) / (yb - ya) if yb != ya else ta
+    win = np.nonzero(np.abs(t - tc) <= half_width)[0]
+    if win.size >= 3:
+        p = np.polyfit(t[win] - tc, y[win], 1)
+        if p[0] > 0:
+            tc2 = tc + (level - p[1]) / p[0]
+            if abs(tc2 - tc) <= half_width:
+                tc = tc2
+    return float(tc)
+
+
+def _extreme(t, ys, lo, hi, band, smooth_n):
+    """Maximum of ``ys`` in [lo, hi] refined by a cubic fit to the samples within ``band``
+    of the peak. Returns (t_peak, value) or NaNs when the peak sits on the interval edge."""
+    sel = np.nonzero((t >= lo) & (t <= hi))[0]
+    if sel.size < 3:
+        return math.nan, math.nan
+    v = ys[sel]
+    vs = np.convolve(v, np.ones(smooth_n) / smooth_n, mode="same") if smooth_n > 1 else v
+    k = int(np.argmax(vs[smooth_n // 2: v.size - smooth_n // 2]) + smooth_n // 2) if v.size > smooth_n else int(np.argmax(vs))
+    if k == 0 or k == v.size - 1:
+        return math.nan, math.nan
+    peak = vs[k]
+    a = k
+    while a > 0 and vs[a - 1] >= peak - band:
+        a -= 1
+    b = k
+    while b < v.size - 1 and vs[b + 1] >= peak - band:
+        b += 1
+    a, b = max(0, min(a, k - 2)), min(v.size - 1, max(b, k + 2))
+    tt = t[sel[a:b + 1]]
+    yy = v[a:b + 1]
+    tc = t[sel[k]]
+    deg = 3 if yy.size >= 6 else 2
+    p = np.polyfit(tt - tc, yy, deg)
+    grid = np.linspace(tt[0] - tc, tt[-1] - tc, 401)
+    val = np.polyval(p, grid)
+    j = int(np.argmax(val))
+    if deg == 3:  # polish with the cubic's stationary point
+        dp = np.polyder(p)
+        roots = np.roots(dp)
+        roots = roots[np.isreal(roots)].real
+        roots = roots[(roots >= grid[0]) & (roots <= grid[-1])]
+        if roots.size:
+            cand = np.concatenate([roots, [grid[j]]])
+            vals = np.polyval(p, cand)
+            j2 = int(np.argmax(vals))
+            return float(tc + cand[j2]), float(vals[j2])
+    return float(tc + grid[j]), float(val[j])
+
+
+def _nominal(value, what):
+    near = min(STANDARD_ANGLES, key=lambda s: abs(s - value))
+    return near if abs(near - value) <= 1.5 else round(float(value), 1)
+
+
+def _side_of(meta_side):
+    if meta_side is None:
+        return None
+    s = str(meta_side).strip().lower()
+    if s in ("starboard", "stbd", "sb", "+1", "1"):
+        return 1
+    if s in ("port", "ps", "-1"):
+        return -1
+    return None
+
+
+def _segments(t, gap_before):
+    """Continuous (t0, t1) stretches split at flagged gaps."""
+    if t.size == 0:
+        return []
+    cuts = np.nonzero(gap_before)[0] if gap_before is not None else np.array([], dtype=int)
+    cuts = [c for c in cuts if 0 < c < t.size]
+    bounds = [0, *cuts, t.size]
+    return [(float(t[a]), float(t[b - 1])) for a, b in zip(bounds[:-1], bounds[1:]) if b - a >= 2]
+
+
+# --------------------------------------------------------------------------- rudder analysis
+@dataclass
+class _Ramps:
+    center: float
+    amp: float
+    sides: list            # +1/-1 per execute
+    t_exec: list           # [s]
+    t_end: list            # ramp end [s]
+    rate: list             # [deg/s]
+    level: list            # plateau after execute i [deg]
+    approach_level: float  # rudder before the first execute [deg]
+
+
+def _find_ramps(t, d) -> _Ramps | None:
+    hi, lo = np.percentile(d, 95), np.percentile(d, 5)
+    center, amp = 0.5 * (hi + lo), 0.5 * (hi - lo)
+    if amp < 2.0:
+        return None
+    x = d - center
+    thr = 0.6 * amp
+    # hysteresis on +-thr, vectorised: keep only samples beyond a threshold, then sign changes
+    pos = x > thr
+    neg = x < -thr
+    marks = np.nonzero(pos | neg)[0]
+    if marks.size == 0:
+        return None
+    sgn = np.where(pos[marks], 1, -1)
+    change = np.nonzero(np.diff(sgn) != 0)[0] + 1
+    trans = [int(marks[0])] + [int(marks[c]) for c in change]
+    sides = [int(sgn[0])] + [int(sgn[c]) for c in change]
+    if len(trans) < 2:
+        return None
+    # plateau level after each transition
+    levels = []
+    for k, j in enumerate(trans):
+        j1 = trans[k + 1] if k + 1 < len(trans) else d.size
+        v = sides[k] * x[j:j1]
+        top = np.percentile(v, 90)
+        lv = np.median(v[v >= 0.85 * top]) if np.any(v >= 0.85 * top) else top
+        levels.append(center + sides[k] * lv)
+    # approach level before the first ramp
+    pre = d[:trans[0]]
+    app = float(np.median(pre)) if pre.size else float(center)
+    if pre.size:
+        f = (pre - app) / (levels[0] - app) if levels[0] != app else np.zeros_like(pre)
+        keep = pre[f < 0.1]
+        if keep.size:
+            app = float(np.median(keep))
+    t_exec, t_end, rate = [], [], []
+    prev = app
+    for k, j in enumerate(trans):
+        new = levels[k]
+        span = new - prev
+        f = (d - prev) / span
+        a = j
+        lo_bound = trans[k - 1] if k > 0 else 0
+        while a - 1 > lo_bound and f[a - 1] > 0.15:
+            a -= 1
+        b = j
+        hi_bound = trans[k + 1] if k + 1 < len(trans) else d.size
+        while b + 1 < hi_bound and f[b + 1] < 0.85:
+            b += 1
+        idx = np.arange(a, b + 1)
+        idx = idx[(f[idx] >= 0.15) & (f[idx] <= 0.85)]
+        if idx.size < 2:
+            idx = np.array([max(j - 1, 0), j])
+        p = np.polyfit(t[idx], d[idx], 1)
+        if p[0] == 0 or np.sign(p[0]) != np.sign(span):
+            p = np.polyfit(t[[max(j - 1, 0), j]], d[[max(j - 1, 0), j]], 1)
+        t_exec.append(float((prev - p[1]) / p[0]))
+        t_end.append(float((new - p[1]) / p[0]))
+        rate.append(float(abs(p[0])))
+        prev = new
+    return _Ramps(center, amp, sides, t_exec, t_end, rate, levels, app)
+
+
+# --------------------------------------------------------------------------- public
+def detect_trial(frame: pd.DataFrame, vessel: Vessel | None, meta: TrialMeta | None = None) -> Detection:
+    """Detect the zigzag (or course-keeping) structure of a normalized trial.
+
+    Parameters
+    ----------
+    frame : DataFrame with ``t`` [s], ``heading_deg`` [deg] (unwrapped), ``rudder_deg`` [deg]
+            (+ = starboard); ``gap_before`` optional
+    vessel : Vessel (L/V for the IMO limits; may be None: no verdict)
+    meta : TrialMeta (kind, nominal angles, first side; every field optional)
+
+    Returns
+    -------
+    Detection (module docstring for the definitions)
+
+    Raises
+    ------
+    TrialDataError (reason ``too_short``) when fewer than 10 valid samples remain.
+    """
+    meta = meta or TrialMeta()
+    for col in ("t", "heading_deg", "rudder_deg"):
+        if col not in frame.columns:
+            raise TrialDataError(f"missing column '{col}'", field=col, reason="no_heading" if col == "heading_deg" else "no_rudder")
+    t = frame["t"].to_numpy(dtype=float)
+    psi = frame["heading_deg"].to_numpy(dtype=float)
+    d = frame["rudder_deg"].to_numpy(dtype=float)
+    ok = np.isfinite(t) & np.isfinite(psi) & np.isfinite(d)
+    gap = frame["gap_before"].to_numpy(dtype=bool) if "gap_before" in frame.columns else None
+    t, psi, d = t[ok], psi[ok], d[ok]
+    if gap is not None:
+        gap = gap[ok]
+    warnings: list[str] = []
+    if t.size < 10:
+        raise TrialDataError(f"only {t.size} valid samples", field="heading_deg", reason="too_short")
+    if np.any(np.abs(np.diff(psi)) > 180.0):  # defensive: the contract says unwrapped
+        psi = np.rad2deg(np.unwrap(np.deg2rad(psi)))
+        warnings.append("heading had 360 deg jumps: unwrapped")
+
+    def not_zigzag(kind, why):
+        if why:
+            warnings.append(why)
+        return Detection(kind=kind, rudder_nominal_deg=None, trigger_nominal_deg=None, first_side=None,
+                         psi0_deg=float(np.mean(psi)), periods=[], characteristics=None,
+                         segments=_segments(t, gap), warnings=warnings)
+
+    if meta.kind == "course_keeping":
+        return not_zigzag("course_keeping", None)
+    if meta.kind == "other":
+        return not_zigzag("other", None)
+    ramps = _find_ramps(t, d)
+    fallback = "zigzag" if meta.kind == "zigzag" else "course_keeping"
+    if ramps is None or len(ramps.t_exec) < 3:
+        why = "no zigzag rudder pattern (fewer than 3 rudder executes)"
+        if meta.kind == "zigzag":
+            warnings.append("sidecar says zigzag but " + why)
+            return not_zigzag("other", None)
+        return not_zigzag(fallback, None)
+    n = len(ramps.t_exec)
+    sides = ramps.sides
+    te = np.asarray(ramps.t_exec)
+    dt_med = float(np.median(np.diff(t)))
+    # base course from the straight approach
+    app_lo = max(t[0], te[0] - 60.0)
+    sel = (t >= app_lo) & (t <= te[0])
+    if np.count_nonzero(sel) < 3 or te[0] - app_lo < 2.0:
+        psi0 = float(np.interp(te[0], t, psi))
+        warnings.append("approach shorter than 2 s: base course = heading at the first execute")
+    else:
+        psi0 = float(np.mean(psi[sel]))
+    y = psi - psi0
+    sigma = _noise_sigma(y)
+    hw = max(2.5 * dt_med, 1.0)  # half-width of local line fits [s]
+    y_ex = np.array([_line_at(t, y, te[i], hw) for i in range(n)])
+    # nominal angles
+    d_levels = np.asarray(ramps.level)
+    if meta.rudder_deg is not None:
+        rudder_nom = float(meta.rudder_deg)
+    else:
+        rudder_nom = _nominal(float(np.median(np.abs(d_levels - ramps.center))), "rudder")
+    if meta.trigger_deg is not None:
+        trig = float(meta.trigger_deg)
+    else:
+        exc = np.array([sides[i - 1] * y_ex[i] for i in range(1, n)])
+        base = float(np.min(exc))
+        cands = [s for s in STANDARD_ANGLES if s <= base + 0.5]
+        trig = max(cands) if cands and base - max(cands) < 4.0 else round(base, 1)
+    med_exc = float(np.median([sides[i - 1] * y_ex[i] for i in range(1, n)]))
+    if med_exc < 1.5 and meta.kind != "zigzag":
+        return not_zigzag("course_keeping", None)
+    first_side = sides[0]
+    ms = _side_of(meta.first_side)
+    if ms is not None and ms != first_side:
+        warnings.append(f"sidecar first_side={meta.first_side} contradicts the rudder record; using the record")
+
+    smooth_n = max(1, int(round(1.0 / dt_med)) | 1)
+    band = max(0.01, 6.0 * sigma)  # peak region fitted by the cubic [deg]
+    t1 = np.full(n + 1, np.nan)   # t1[i]: crossing preceding execute i; t1[n]: after the last execute
+    for i in range(1, n + 1):
+        lo = te[i - 1]
+        hi = te[i + 1] if i + 1 < n else t[-1]
+        t1[i] = _crossing(t, sides[i - 1] * y, trig, lo, hi, hw)
+    delay = np.array([te[i] - t1[i] if i >= 1 else np.nan for i in range(n)])
+    t_max = np.full(n, np.nan)
+    y_max = np.full(n, np.nan)
+    for i in range(1, n):
+        lo = te[i]
+        hi = te[i + 1] if i + 1 < n else t[-1]
+        tm, vm = _extreme(t, sides[i - 1] * y, lo, hi, band, smooth_n)
+        t_max[i], y_max[i] = tm, sides[i - 1] * vm
+    excess = np.array([sides[i - 1] * y_ex[i] - trig if i >= 1 else np.nan for i in range(n)])
+    y_max_ideal = np.array([y_max[i] - sides[i - 1] * excess[i] if i >= 1 else np.nan for i in range(n)])
+    overshoot = np.array([abs(y_max[i]) - trig if i >= 1 else np.nan for i in range(n)])
+    if np.any(np.isfinite(delay) & (delay < -0.5)):
+        warnings.append("rudder ordered before the heading reached the trigger on some reversals")
+
+    # periods
+    per = []
+    k = 1
+    while 2 * k < n and 2 * k + 1 <= n:
+        j0, j1 = 2 * k - 1, 2 * k + 1
+        if not (np.isfinite(t1[j0]) and np.isfinite(t1[j1])):
+            break
+        m1, m2 = y_max[2 * k - 1], y_max[2 * k]
+        i1, i2 = y_max_ideal[2 * k - 1], y_max_ideal[2 * k]
+        da = 0.5 * abs(d_levels[2 * k - 1] - d_levels[2 * k])
+        rate = 0.5 * (ramps.rate[2 * k - 1] + ramps.rate[2 * k])
+        tp = t1[j1] - t1[j0]
+        per.append({
+            "period": k, "t_p_s": tp,
+            "t_p_ideal_s": tp - 2.0 * (delay[2 * k - 1] + delay[2 * k]),
+            "y_g_deg": 0.5 * (m1 + m2), "y_a_deg": 0.5 * abs(m1 - m2),
+            "y_g_ideal_deg": 0.5 * (i1 + i2), "y_a_ideal_deg": 0.5 * abs(i1 - i2),
+            "d_a_deg": da, "rudder_center_deg": 0.5 * (d_levels[2 * k - 1] + d_levels[2 * k]),
+            "period_rudder_rate_deg_s": rate, "t_r_s": 2.0 * da / rate,
+        })
+        k += 1
+    by_rev = {2 * p["period"] - 1: p for p in per}
+    rows = []
+    for i in range(n):
+        row = {
+            "reversal": i, "side": sides[i], "t_execute_s": te[i], "t_trigger_s": t1[i] if i else None,
+            "delay_s": delay[i], "y_ex_deg": y_ex[i], "y_ex_excess_deg": excess[i],
+            "rudder_level_deg": d_levels[i], "rudder_rate_deg_s": ramps.rate[i],
+            "t_ramp_end_s": ramps.t_end[i], "t_extreme_s": t_max[i], "y_max_deg": y_max[i],
+            "overshoot_deg": overshoot[i], "y_max_ideal_deg": y_max_ideal[i],
+        }
+        p = by_rev.get(i, {})
+        for key in ("period", "t_p_s", "t_p_ideal_s", "y_a_deg", "y_a_ideal_deg", "y_g_deg",
+                    "y_g_ideal_deg", "d_a_deg", "rudder_center_deg", "period_rudder_rate_deg_s", "t_r_s"):
+            row[key] = p.get(key)
+        rows.append({k2: _clean(v) for k2, v in row.items()})
+
+    flags = []
+    use = [p for p in per if p["period"] in (2, 3)]
+    if len(per) < 3:
+        flags.append(f"only {len(per)} complete period(s): mean over fewer than periods 2-3")
+        if not use:
+            use = per[-1:]
+    if not use:
+        flags.append("no complete period")
+
+    def mean(key):
+        return float(np.mean([p[key] for p in use])) if use else math.nan
+
+    first_os = overshoot[1] if n > 1 else math.nan
+    second_os = overshoot[2] if n > 2 else math.nan
+    lv = vessel.l_over_v_s if vessel is not None else math.nan
+    if vessel is not None:
+        verdict = imo_verdict(lv, rudder_nom, trig, first_os, second_os)
+    else:
+        verdict = None
+    da_all = 0.5 * float(np.median(np.abs(np.diff(d_levels))))
+    char = {
+        "kind": "zigzag", "rudder_nominal_deg": rudder_nom, "trigger_nominal_deg": trig,
+        "first_side": first_side, "psi0_deg": psi0, "n_executes": n, "n_periods": len(per),
+        "periods_used": ",".join(str(p["period"]) for p in use),
+        "d_a_deg": mean("d_a_deg") if use else da_all,
+        "rudder_center_deg": mean("rudder_center_deg") if use else ramps.center,
+        "approach_rudder_deg": ramps.approach_level,
+        "rudder_rate_deg_s": mean("period_rudder_rate_deg_s") if use else float(np.median(ramps.rate)),
+        "t_r_s": mean("t_r_s"), "t_p_s": mean("t_p_s"), "t_p_ideal_s": mean("t_p_ideal_s"),
+        "y_a_deg": mean("y_a_deg"), "y_a_ideal_deg": mean("y_a_ideal_deg"),
+        "y_g_deg": mean("y_g_deg"), "y_g_ideal_deg": mean("y_g_ideal_deg"),
+        "mean_delay_s": float(np.nanmean(delay[1:])) if n > 1 else math.nan,
+        "heading_noise_deg": sigma, "t_first_execute_s": te[0], "t_end_s": float(t[-1]),
+        "imo_first_overshoot_deg": first_os, "imo_second_overshoot_deg": second_os,
+        "imo_first_limit_deg": verdict.first_limit_deg if verdict else None,
+        "imo_second_limit_deg": verdict.second_limit_deg if verdict else None,
+        "imo_pass": verdict.passed if verdict else None,
+        "imo_reason": verdict.reason if verdict else "no vessel: L/V unknown",
+        "l_over_v_s": lv, "flags": "; ".join(flags) or None,
+    }
+    warnings += flags
+    return Detection(kind="zigzag", rudder_nominal_deg=rudder_nom, trigger_nominal_deg=trig,
+                     first_side=first_side, psi0_deg=psi0, periods=rows,
+                     characteristics={k2: _clean(v) for k2, v in char.items()},
+                     segments=[], warnings=warnings)

@@ -1,0 +1,71 @@
+"""IMO MSC.137(76) Standards for ship manoeuvrability, §5.3.3 (zigzag overshoot limits).
+
+Limits (DESIGN.md §4), with L/V [s] the ship length over the approach speed:
+
+10/10 first overshoot   <= 10 deg              if L/V < 10 s
+                        <= 5 + 0.5 (L/V) deg   if 10 <= L/V < 30 s
+                        <= 20 deg              if L/V >= 30 s
+10/10 second overshoot  <= 25 deg, <= 17.5 + 0.75 (L/V) deg, <= 40 deg (same bands)
+20/20 first overshoot   <= 25 deg
+
+Reference: IMO Resolution MSC.137(76) (2002), §5.3.3.1-3; IMO MSC/Circ.1053 (2002).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class ImoVerdict:
+    """Overshoot limits [deg] (None where the standard sets none) and the verdict.
+
+    ``passed`` is None when the standard does not apply (e.g. a 20/10 zigzag).
+    """
+
+    first_limit_deg: float | None
+    second_limit_deg: float | None
+    passed: bool | None
+    reason: str | None
+
+
+def overshoot_limits(l_over_v_s: float, rudder_deg: float, trigger_deg: float):
+    """(first, second) overshoot limits [deg] for a zigzag of nominal angles rudder/trigger.
+
+    Parameters
+    ----------
+    l_over_v_s : float [s]  L/V
+    rudder_deg, trigger_deg : float [deg]  nominal angles (10/10 or 20/20 are covered)
+
+    Returns (None, None) for other manoeuvres. MSC.137(76) §5.3.3.
+    """
+    if not (l_over_v_s > 0 and math.isfinite(l_over_v_s)):
+        raise ValueError(f"Parameter `l_over_v_s`: must be > 0, got {l_over_v_s}")
+    lv = l_over_v_s
+    if round(rudder_deg) == 10 and round(trigger_deg) == 10:
+        if lv < 10:
+            return 10.0, 25.0
+        if lv < 30:
+            return 5.0 + 0.5 * lv, 17.5 + 0.75 * lv
+        return 20.0, 40.0
+    if round(rudder_deg) == 20 and round(trigger_deg) == 20:
+        return 25.0, None
+    return None, None
+
+
+def imo_verdict(l_over_v_s: float, rudder_deg: float, trigger_deg: float,
+                first_overshoot_deg: float | None, second_overshoot_deg: float | None) -> ImoVerdict:
+    """Compare measured overshoot angles [deg] with the MSC.137(76) §5.3.3 limits."""
+    first, second = overshoot_limits(l_over_v_s, rudder_deg, trigger_deg)
+    if first is None:
+        return ImoVerdict(None, None, None,
+                          f"no IMO overshoot criterion for a {rudder_deg:g}/{trigger_deg:g} zigzag")
+    checks = [(first_overshoot_deg, first, "first")]
+    if second is not None:
+        checks.append((second_overshoot_deg, second, "second"))
+    missing = [name for value, _, name in checks if value is None or not math.isfinite(value)]
+    if missing:
+        return ImoVerdict(first, second, None, f"{' and '.join(missing)} overshoot not measured")
+    failed = [f"{name} overshoot {value:.1f} > {lim:.1f} deg" for value, lim, name in checks if value > lim]
+    return ImoVerdict(first, second, not failed, "; ".join(failed) or None)

@@ -1,0 +1,21 @@
+-- Nomoto K, T, delta_r per trial and method (pipeline.identify, DESIGN.md §5; K > 0).
+CREATE TABLE IF NOT EXISTS kt_estimates (
+    vessel_id        VARCHAR NOT NULL,
+    trial_id         VARCHAR NOT NULL,
+    method           VARCHAR NOT NULL,   -- journee_quick | exact_match | output_error
+    "K"              DOUBLE,             -- gain index K [1/s], T r' + r = K (delta - delta_r)
+    "T"              DOUBLE,             -- time constant T [s]
+    delta_r          DOUBLE,             -- neutral rudder angle [deg]
+    K_prime          DOUBLE,             -- K L / U [-]
+    T_prime          DOUBLE,             -- T U / L [-]
+    K_se             DOUBLE,             -- standard error of K [1/s]
+    T_se             DOUBLE,             -- standard error of T [s]
+    delta_r_se       DOUBLE,             -- standard error of delta_r [deg]
+    rms_heading_deg  DOUBLE,             -- heading RMS residual of the fit [deg]
+    n_samples        BIGINT,             -- samples fitted
+    iterations       INTEGER,            -- function evaluations
+    status           VARCHAR NOT NULL,   -- ok | failed | not_applicable
+    reason           VARCHAR,            -- why not ok
+    flags            VARCHAR,            -- e.g. K t_r/2 beyond the quick method's range
+    PRIMARY KEY (trial_id, method)
+);
