@@ -1,0 +1,144 @@
+"""Benchmark and statistics of the model-gap workflow (pipeline.gaps).
+
+`python -m bench gaps` (or `python bench/bench_gaps.py [n_seeds]`): for the base
+model and every effect at several magnitudes, simulate a vessel's zigzag trials
+closed-loop with the effect's plant (pipeline.physics.effects), add realistic
+noise, run :func:`pipeline.gaps.vessel_gaps` and report the false-positive rate,
+the detection rate per magnitude, the median gap shrink and the time per vessel.
+
+:func:`synthetic_vessel` is also the test-data generator of tests/test_gaps.py.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from pipeline.physics import effects as fx
+from pipeline.physics.zigzag import simulate_zigzag
+
+# Test ship: a 120 m cargo ship at 8 m/s, K' = 1.5, T' = 1.33 (K = 0.1 1/s, T = 20 s)
+L_M, U_MPS, K0, T0 = 120.0, 8.0, 0.1, 20.0
+HEADING_NOISE_DEG = 0.05
+QUANT_DEG = 0.1
+DT_OUT = 0.5  # 2 Hz
+
+#: magnitudes per effect, weak to strong, and the keyword that sets them in make_plant
+MAGNITUDES: dict[str, tuple[str, tuple[float, ...]]] = {
+    "neutral_rudder": ("delta_r_deg", (0.1, 0.25, 0.5, 1.0, 2.0)),
+    "nonlinear_damping": ("alpha", (0.02, 0.05, 0.1, 0.3, 1.0)),
+    "second_order": ("T2", (0.5, 1.0, 2.0, 4.0, 8.0)),
+    "dead_time": ("tau_s", (0.1, 0.25, 0.5, 1.0, 2.0)),
+    "speed_loss": ("k_u", (0.02, 0.05, 0.1, 0.2, 0.4)),
+    "heading_drift": ("drift_deg_min", (0.02, 0.05, 0.1, 0.2, 0.5)),
+    "wave_yaw": ("amplitude_deg", (0.02, 0.05, 0.1, 0.2, 0.5)),
+}
+
+
+@dataclass(frozen=True)
+class _Det:
+    kind: str
+    rudder_nominal_deg: float
+    trigger_nominal_deg: float
+    first_side: int
+    periods: tuple = ()
+
+
+@dataclass(frozen=True)
+class _Vessel:
+    id: str = "synthetic"
+    lpp_m: float = L_M
+    speed_mps: float = U_MPS
+
+
+def _plant(effect: str | None, magnitude: float, rng: np.random.Generator, trial: int):
+    if effect is None:
+        return fx.make_plant(None, K0, T0)
+    if effect == "second_order":
+        # T1 + T2 - T3 kept near T0 so that the base model stays a fair first-order fit
+        return fx.make_plant(effect, K0, T0, T2=magnitude, T3=0.3 * magnitude)
+    if effect == "speed_loss":
+        return fx.make_plant(effect, K0, T0, U0_mps=U_MPS, k_u=magnitude, T_u_s=40.0)
+    if effect == "heading_drift":
+        sign = 1.0 if rng.random() < 0.5 else -1.0
+        return fx.make_plant(effect, K0, T0, drift_deg_min=sign * magnitude * rng.uniform(0.5, 1.5))
+    if effect == "wave_yaw":
+        return fx.make_plant(effect, K0, T0, amplitude_deg=magnitude * rng.uniform(0.7, 1.3),
+                             period_s=9.0, phase_deg=rng.uniform(0, 360))
+    key = MAGNITUDES[effect][0]
+    return fx.make_plant(effect, K0, T0, **{key: magnitude})
+
+
+def synthetic_vessel(effect: str | None, magnitude: float, seed: int,
+                     runs=((10.0, 1), (20.0, -1)), n_executes: int = 5):
+    """(vessel, trials) of simulated zigzags with a hidden ``effect``; trials as
+    vessel_gaps expects them: (trial_id, frame, detection). Noise: heading white
+    0.05 deg then quantised to 0.1 deg; 2 Hz; helmsman delay 0-1 s; speed logged
+    (constant 8 m/s + 0.02 m/s noise unless the effect is speed loss)."""
+    rng = np.random.default_rng(seed)
+    trials = []
+    for j, (amp, side) in enumerate(runs):
+        plant = _plant(effect, magnitude, rng, j)
+        z = simulate_zigzag(plant, amp, first_side=side, n_executes=n_executes, dt_out=DT_OUT,
+                            dt=0.05, approach_s=20.0, helmsman_delay_s=rng.uniform(0.0, 1.0),
+                            psi0_deg=rng.uniform(0, 360), max_half_cycle_s=400.0)
+        psi = z.heading_deg + rng.normal(0, HEADING_NOISE_DEG, z.t.size)
+        psi = np.round(psi / QUANT_DEG) * QUANT_DEG
+        if effect == "speed_loss":
+            speed = plant.speed_trace(z.t, z.yaw_rate_deg_s)
+        else:
+            speed = np.full(z.t.size, U_MPS)
+        speed = speed + rng.normal(0, 0.02, z.t.size)
+        frame = pd.DataFrame({"t": z.t, "heading_deg": psi, "rudder_deg": np.round(z.rudder_deg, 1),
+                              "yaw_rate_deg_s": z.yaw_rate_deg_s + rng.normal(0, 0.01, z.t.size),
+                              "speed_mps": speed})
+        trials.append((f"s{seed}_{j}_{amp:g}{'p' if side < 0 else 's'}", frame,
+                       _Det("zigzag", amp, amp, side)))
+    return _Vessel(), trials
+
+
+def run_case(effect, magnitude, seed):
+    from pipeline.gaps import vessel_gaps
+
+    vessel, trials = synthetic_vessel(effect, magnitude, seed)
+    t0 = time.perf_counter()
+    rep = vessel_gaps(vessel, trials)
+    dt = time.perf_counter() - t0
+    base = rep.steps[0]["rms_deg"]
+    final = rep.steps[-1]["rms_deg"]
+    return rep, dt, base, final
+
+
+def main(n_seeds: int = 40) -> None:
+    times = []
+    fp = 0
+    for seed in range(n_seeds):
+        rep, dt, *_ = run_case(None, 0.0, 1000 + seed)
+        times.append(dt)
+        fp += bool(rep.effects)
+    print(f"no effect: {fp}/{n_seeds} vessels named an effect (false-positive rate {fp / n_seeds:.1%})")
+    n = max(5, n_seeds // 4)
+    for effect, (key, mags) in MAGNITUDES.items():
+        for mag in mags:
+            hit, shrink = 0, []
+            named = {}
+            for seed in range(n):
+                rep, dt, base, final = run_case(effect, mag, 2000 + seed)
+                times.append(dt)
+                hit += bool(rep.effects) and rep.effects[0] == effect
+                for e in rep.effects[:1]:
+                    named[e] = named.get(e, 0) + 1
+                if rep.effects:
+                    shrink.append(1 - final / base)
+            med = f"{np.median(shrink):.0%}" if shrink else "-"
+            print(f"{effect:18s} {key}={mag:<6g} named first {hit}/{n}  median shrink {med}  named {named}")
+    t = np.asarray(times)
+    print(f"time per vessel (2 trials, 2 Hz): median {np.median(t):.2f} s, max {t.max():.2f} s")
+
+
+if __name__ == "__main__":
+    main(int(sys.argv[1]) if len(sys.argv) > 1 else 40)
