@@ -3,9 +3,9 @@
 The file is one ``uint8`` array. Line bounds come from the newline positions;
 the ``$``/``!``, ``*``, ``,`` and ``\\`` of every line are found with
 ``np.searchsorted`` over the positions of those bytes; checksums are XORs of a
-running ``np.bitwise_xor.accumulate`` (the XOR of ``buf[a:b]`` is
-``px[b] ^ px[a]``); numeric fields are decoded column by column over a small
-fixed-width byte matrix (exactly as ``float(text)`` would: an integer mantissa
+running XOR over 64-bit words (the XOR of ``buf[a:b]`` is ``px(b) ^ px(a)``);
+numeric fields are decoded from a right-aligned byte matrix with one
+matrix-vector product (exactly as ``float(text)`` would: an integer mantissa
 divided by a power of ten). A 28,800-line trial parses in a few milliseconds.
 
 Time per line, in order of precedence (DESIGN.md §3):
@@ -96,11 +96,8 @@ def _prev_pos(pos: np.ndarray, before: np.ndarray) -> np.ndarray:
 
 
 def _byte_at(buf: np.ndarray, idx: np.ndarray) -> np.ndarray:
-    """``buf[idx]`` with out-of-range indices giving 0."""
-    ok = (idx >= 0) & (idx < buf.size)
-    out = np.zeros(idx.shape, dtype=np.uint8)
-    out[ok] = buf[idx[ok]]
-    return out
+    """``buf[idx]`` with indices clipped to the buffer (the parser's buffer ends in zero padding)."""
+    return np.take(buf, idx, mode="clip")
 
 
 def _hex2(buf: np.ndarray, at: np.ndarray) -> np.ndarray:
@@ -110,39 +107,68 @@ def _hex2(buf: np.ndarray, at: np.ndarray) -> np.ndarray:
     return np.where((hi >= 0) & (lo >= 0), hi * 16 + lo, -1)
 
 
-def parse_decimal(buf: np.ndarray, a: np.ndarray, b: np.ndarray, max_width: int = 18) -> np.ndarray:
+def _right_aligned(buf: np.ndarray, b: np.ndarray, width: int) -> np.ndarray:
+    """Rows ``buf[b - width : b]`` (zeros before the buffer start), as a new uint8 matrix."""
+    windows = np.lib.stride_tricks.sliding_window_view(buf, width)
+    start = b - width
+    early = start < 0
+    m = windows[np.maximum(start, 0)]  # one row gather, no per-byte index
+    if early.any():
+        head = np.concatenate((np.zeros(width, dtype=np.uint8), buf[: 2 * width]))
+        m[early] = np.lib.stride_tricks.sliding_window_view(head, width)[start[early] + width]
+    return m
+
+
+def parse_decimal(buf: np.ndarray, a: np.ndarray, b: np.ndarray, max_width: int = 17) -> np.ndarray:
     """Decode the decimal numbers ``buf[a:b]`` (vectorised), NaN when empty or not a number.
 
-    Accepts an optional sign, digits and at most one dot (the NMEA number
-    syntax). The value is an exact integer mantissa divided by a power of ten,
-    so it equals ``float(text)`` bit for bit.
+    Accepts an optional sign, up to 15 digits and at most one dot (the NMEA
+    number syntax). The numbers are right-aligned in a byte matrix, so every
+    column has one power of ten and the integer mantissa is one matrix-vector
+    product (exact: every partial sum is an integer below 2**53); the value is
+    the mantissa divided by a power of ten, which equals ``float(text)`` bit for bit.
     """
     a = np.asarray(a, dtype=np.int64)
-    length = np.asarray(b, dtype=np.int64) - a
+    b = np.asarray(b, dtype=np.int64)
+    length = b - a
     n = a.size
-    out = np.full(n, np.nan)
     if n == 0:
-        return out
+        return np.full(0, np.nan)
     width = int(min(max(int(length.max()), 1), max_width))
-    cols = np.arange(width)
-    inside = cols[None, :] < length[:, None]
-    m = np.where(inside, buf[np.clip(a[:, None] + cols, 0, buf.size - 1)], 0)
-    first = m[:, 0]
-    signed = (first == 45) | (first == 43)
-    isdig = (m >= 48) & (m <= 57)
+    m = _right_aligned(buf, b, width)
+    cols = np.arange(width, dtype=np.int16)
+    lead = (width - length).astype(np.int16)  # first column of each number
+    inside = cols[None, :] >= lead[:, None]
+    m *= inside
+    d = m - np.uint8(48)  # wraps below '0'
+    isdig = d < 10
     isdot = m == 46
+    digits = (d * isdig).astype(np.float64)
+    pow10 = 10.0 ** (width - 1 - np.arange(width))
+    if width <= 15 and (isdig == inside).all():  # fast path: unsigned integers only (TAG times)
+        out = digits @ pow10
+        out[length <= 0] = np.nan
+        return out
+    ndots = np.count_nonzero(isdot, axis=1)
+    dotcol = np.where(ndots > 0, isdot.argmax(axis=1), -1)
+    full = digits @ pow10
+    mant = full
+    has_dot = np.flatnonzero(ndots > 0)
+    if has_dot.size:  # digits left of the dot carry one power of ten less
+        left = cols[None, :] < dotcol[has_dot, None]
+        left_part = (digits[has_dot] * left) @ pow10
+        mant = full.copy()
+        mant[has_dot] = (full[has_dot] - left_part) + left_part / 10.0
+    nfrac = np.where(ndots > 0, width - 1 - dotcol, 0)
+    rows = np.arange(n)
+    lead_c = np.clip(lead, 0, width - 1)
+    first = m[rows, lead_c]
+    signed = (first == 45) | (first == 43)
     other = inside & ~(isdig | isdot)
-    other[:, 0] &= ~signed
-    ndots = isdot.sum(axis=1)
-    ndig = isdig.sum(axis=1)
-    bad = other.any(axis=1) | (ndots > 1) | (ndig == 0) | (length > max_width) | (length <= 0)
-    dotcol = np.where(ndots == 1, isdot.argmax(axis=1), length)
-    nfrac = np.where(ndots == 1, length - dotcol - 1, 0)
-    mant = np.zeros(n, dtype=np.int64)
-    digits = m.astype(np.int64) - 48
-    for c in range(width):
-        dc = isdig[:, c]
-        mant = np.where(dc, mant * 10 + digits[:, c], mant)
+    other[rows, lead_c] &= ~signed
+    ndig = np.count_nonzero(isdig, axis=1)
+    bad = ((np.count_nonzero(other, axis=1) > 0) | (ndots > 1) | (ndig == 0) | (ndig > 15)
+           | (length > width) | (length <= 0))
     val = mant / np.power(10.0, nfrac)
     val = np.where(first == 45, -val, val)
     val[bad] = np.nan
@@ -208,6 +234,33 @@ def _iso_seconds(buf: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return ns
 
 
+class _PrefixXor:
+    """XOR of ``buf[0:i]`` at any positions ``i``, from a running XOR over 64-bit words.
+
+    The XOR of ``buf[a:b]`` is ``at(b) ^ at(a)``. Accumulating 8-byte words is
+    8x less work than accumulating bytes; a position inside a word adds the XOR
+    of that word's lower bytes.
+    """
+
+    _MASKS = np.array([(1 << (8 * r)) - 1 for r in range(8)], dtype=np.uint64)
+
+    def __init__(self, buf: np.ndarray, n: int):
+        nw = (n + 8) // 8
+        padded = np.zeros(nw * 8, dtype=np.uint8)
+        padded[:n] = buf[:n]
+        self.words = padded.view("<u8")
+        self.prefix = np.bitwise_xor.accumulate(self.words)
+
+    def at(self, pos: np.ndarray) -> np.ndarray:
+        w = pos >> 3
+        prev = np.where(w > 0, self.prefix[np.maximum(w - 1, 0)], np.uint64(0))
+        x = prev ^ (self.words[w] & self._MASKS[pos & 7])
+        x ^= x >> np.uint64(32)
+        x ^= x >> np.uint64(16)
+        x ^= x >> np.uint64(8)
+        return (x & np.uint64(0xFF)).astype(np.int64)
+
+
 # ----------------------------------------------------------------------------- the parser
 
 def parse_nmea(data: bytes) -> NmeaParse:
@@ -217,33 +270,33 @@ def parse_nmea(data: bytes) -> NmeaParse:
     ``time_s`` of every sentence is set from TAG blocks, ISO prefixes or the
     RMC/ZDA fixes (``time_source`` says which; None when there is none).
     """
-    buf = np.frombuffer(data, dtype=np.uint8)
-    n = buf.size
-    nl = np.flatnonzero(buf == _NL)
+    raw = np.frombuffer(data, dtype=np.uint8)
+    n = raw.size
+    buf = np.zeros(n + 32, dtype=np.uint8)  # zero padding: reads past the end give 0
+    buf[:n] = raw
+    nl = np.flatnonzero(raw == _NL)
     starts = np.concatenate(([0], nl + 1)).astype(np.int64)
     ends = np.concatenate((nl, [n])).astype(np.int64)
     has_cr = (ends > starts) & (_byte_at(buf, ends - 1) == _CR)
     ends = ends - has_cr
     keep = ends > starts
-    unterminated_last = bool(n > 0 and buf[-1] != _NL and keep[-1])
+    unterminated_last = bool(n > 0 and raw[-1] != _NL and keep[-1])
     starts, ends = starts[keep], ends[keep]
     nlines = starts.size
 
     # -- the sentence: first '$' or '!' of the line, last '*' of the line
-    dpos = np.flatnonzero((buf == _DOLLAR) | (buf == _BANG)).astype(np.int64)
-    spos = np.flatnonzero(buf == _STAR).astype(np.int64)
-    bpos = np.flatnonzero(buf == _BSLASH).astype(np.int64)
+    dpos = np.flatnonzero((raw == _DOLLAR) | (raw == _BANG)).astype(np.int64)
+    spos = np.flatnonzero(raw == _STAR).astype(np.int64)
+    bpos = np.flatnonzero(raw == _BSLASH).astype(np.int64)
     sidx = _next_pos(dpos, starts)
     has_sentence = sidx < ends
     star = _prev_pos(spos, ends)
     ok = has_sentence & (star > sidx) & (ends - star == 3)
     cs = _hex2(buf, star + 1)
-    px = np.zeros(n + 1, dtype=np.uint8)
-    if n:
-        np.bitwise_xor.accumulate(buf, out=px[1:])
+    px = _PrefixXor(buf, n)
     sidx_c = np.where(ok, sidx, 0)
     star_c = np.where(ok, star, 0)
-    calc = px[star_c] ^ px[sidx_c + 1]
+    calc = px.at(star_c) ^ px.at(sidx_c + 1)
     ok &= (cs >= 0) & (calc == cs)
 
     # -- TAG block: "\" ... "*hh" "\" before the sentence
@@ -252,7 +305,7 @@ def parse_nmea(data: bytes) -> NmeaParse:
     tag_star = _next_pos(spos, starts + 1)
     tag_ok = tagged & (tag_end < sidx) & (tag_star < tag_end) & (tag_end - tag_star == 3)
     tstar_c = np.where(tag_ok, tag_star, 0)
-    tag_calc = px[tstar_c] ^ px[np.where(tag_ok, starts + 1, 0)]
+    tag_calc = px.at(tstar_c) ^ px.at(np.where(tag_ok, starts + 1, 0))
     tag_ok &= (_hex2(buf, tag_star + 1) == tag_calc)
     ok &= ~tagged | tag_ok
 
@@ -266,7 +319,7 @@ def parse_nmea(data: bytes) -> NmeaParse:
         code = (code << 8) | _byte_at(buf, sidx_c + k).astype(np.int64)
     checksum_ok = ok.copy()
     ok &= (_byte_at(buf, sidx_c + 6) == _COMMA) | (sidx_c + 6 == star_c)
-    cpos = np.flatnonzero(buf == _COMMA).astype(np.int64)
+    cpos = np.flatnonzero(raw == _COMMA).astype(np.int64)
 
     # -- per-line time stamps from TAG blocks and ISO prefixes
     line_time = np.full(nlines, np.nan)
@@ -275,7 +328,7 @@ def parse_nmea(data: bytes) -> NmeaParse:
         ts = starts[tag_rows] + 1
         te = tag_star[tag_rows]
         # "c:" at the start of the block or after a comma
-        cc = np.flatnonzero((buf[:-1] == ord("c")) & (buf[1:] == ord(":"))).astype(np.int64)
+        cc = np.flatnonzero((raw[:-1] == ord("c")) & (raw[1:] == ord(":"))).astype(np.int64)
         c_at = _next_pos(cc, ts)
         c_ok = (c_at < te) & ((c_at == ts) | (_byte_at(buf, c_at - 1) == _COMMA))
         v_end = np.minimum(_next_pos(cpos, c_at + 2), te)

@@ -1,0 +1,107 @@
+"""NMEA ingest throughput against pynmea2 (issue #2 item 8; not a timed test).
+
+`python -m bench ingest` (or `python bench/bench_ingest.py`): builds a 15-minute
+10 Hz synthetic NMEA trial (a TAG block ``\\c:<unix ms>*hh\\`` on every line,
+HDT+ROT+RSA per sample, RMC+VTG at 1 Hz, real checksums), then times in the
+same process, best of several repeats:
+
+* ``parse_nmea`` (vectorised; sentence and TAG checksums verified, every field
+  decoded, times assigned) on the file's bytes;
+* ``ingest_file`` (the whole stage: read, parse, normalise, checks);
+* pynmea2 parsing the same lines with ``check=True`` (the TAG block is split off
+  first with ``str.rpartition``, pynmea2 1.19 cannot parse TAG blocks and does
+  not verify their checksum; that split is included in its time).
+
+Prints lines/s of each and the ratios. Target: parse_nmea >= 10x pynmea2.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from pipeline.ingest import ingest_file
+from pipeline.ingest.nmea import nmea_checksum, parse_nmea
+from pipeline.vessel import TrialMeta, Vessel
+
+EPOCH_MS = 1772445600000  # 2026-03-02T10:00:00Z
+
+
+def synthetic_lines(minutes: float = 15.0, rate_hz: float = 10.0, seed: int = 0) -> list[str]:
+    """A zigzag-like trial as TAG-block NMEA lines (see the module docstring)."""
+    rng = np.random.default_rng(seed)
+    n = int(minutes * 60 * rate_hz)
+    t = np.arange(n) / rate_hz
+    rudder = np.round(np.clip(20 * np.sin(2 * np.pi * t / 120.0), -10, 10), 1)
+    rate = np.round(0.4 * np.sin(2 * np.pi * (t - 15) / 120.0) + rng.normal(0, 0.01, n), 3)
+    heading = np.mod(np.round(30 + np.cumsum(rate) / rate_hz, 1), 360.0)
+    out = []
+
+    def tagged(ms: int, body: str) -> str:
+        text = f"c:{ms}"
+        return f"\\{text}*{nmea_checksum(text)}\\${body}*{nmea_checksum(body)}"
+
+    for i in range(n):
+        ms = EPOCH_MS + int(round(t[i] * 1000))
+        if i % int(rate_hz) == 0:
+            s = int(t[i])
+            hms = f"10{s // 60:02d}{s % 60:02d}.00"
+            out.append(tagged(ms, f"GPRMC,{hms},A,5400.{i % 10000:04d},N,01000.{i % 10000:04d},E,"
+                                  f"14.9,{heading[i]:.1f},020326,,,A"))
+            out.append(tagged(ms, f"GPVTG,{heading[i]:.1f},T,,M,14.9,N,27.6,K,A"))
+        out.append(tagged(ms, f"HEHDT,{heading[i]:.1f},T"))
+        out.append(tagged(ms, f"HEROT,{rate[i] * 60:.1f},A"))
+        out.append(tagged(ms, f"AGRSA,{rudder[i]:.1f},A,,V"))
+    return out
+
+
+def _best(fn, repeats: int) -> float:
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def main() -> dict:
+    import pynmea2
+
+    lines = synthetic_lines()
+    data = ("\r\n".join(lines) + "\r\n").encode("ascii")
+    n = len(lines)
+
+    res = parse_nmea(data)
+    assert res.lines_total == n and res.lines_bad == 0, (res.lines_total, res.lines_bad)
+    t_ours = _best(lambda: parse_nmea(data), 20)
+
+    vessel = Vessel(id="bench", name="bench", hull_form="cargo", lpp_m=150.0, beam_m=21.4,
+                    draught_m=8.6, block_coefficient=0.7, speed_kn=14.9, rudder_area_m2=26.0)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "bench.nmea"
+        path.write_bytes(data)
+        ingest_file(path, vessel, TrialMeta())
+        t_stage = _best(lambda: ingest_file(path, vessel, TrialMeta()), 10)
+
+    text_lines = data.decode("ascii").splitlines()
+
+    def with_pynmea2():
+        for ln in text_lines:
+            pynmea2.parse(ln.rpartition("\\")[2], check=True)
+
+    t_ref = _best(with_pynmea2, 3)
+    ours, stage, ref = n / t_ours, n / t_stage, n / t_ref
+    print(f"synthetic trial: {n} lines ({len(data) / 1e6:.2f} MB), 15 min at 10 Hz, TAG blocks")
+    print(f"parse_nmea (vectorised, checksums) : {ours:12,.0f} lines/s  ({t_ours * 1e3:.1f} ms)")
+    print(f"ingest_file (whole stage)          : {stage:12,.0f} lines/s  ({t_stage * 1e3:.1f} ms)")
+    print(f"pynmea2.parse(check=True)          : {ref:12,.0f} lines/s  ({t_ref * 1e3:.1f} ms)")
+    print(f"ratio parse_nmea / pynmea2         : {ours / ref:12.1f} x")
+    print(f"ratio ingest_file / pynmea2        : {stage / ref:12.1f} x")
+    return {"lines": n, "parse_lines_s": ours, "ingest_lines_s": stage, "pynmea2_lines_s": ref}
+
+
+if __name__ == "__main__":
+    main()
