@@ -1,0 +1,73 @@
+-- Hull forms compared, grouped two ways (grouping = 'hull_form' or 'cb_band', group_name the value):
+-- vessel and trial counts; mean, stddev (sample), min, max over trials of K' and T' [-] (output_error
+-- estimates with status 'ok') and of the IMO overshoot angles [deg] of 10/10 (first, second) and
+-- 20/20 (first) zigzags. C_B bands: '<0.65', '0.65-0.75', '0.75-0.85', '>=0.85'.
+CREATE OR REPLACE VIEW hull_form_comparison AS
+WITH vessels_banded AS (
+    SELECT vessel_id, hull_form, block_coefficient,
+           CASE WHEN block_coefficient < 0.65 THEN '<0.65'
+                WHEN block_coefficient < 0.75 THEN '0.65-0.75'
+                WHEN block_coefficient < 0.85 THEN '0.75-0.85'
+                ELSE '>=0.85' END AS cb_band
+    FROM vessels
+),
+output_error_ok AS (
+    SELECT trial_id, K_prime, T_prime
+    FROM kt_estimates
+    WHERE method = 'output_error' AND status = 'ok'
+),
+per_trial AS (
+    SELECT v.hull_form, v.cb_band, v.vessel_id, v.block_coefficient, t.trial_id,
+           k.K_prime, k.T_prime,
+           CASE WHEN round(c.rudder_nominal_deg) = 10 AND round(c.trigger_nominal_deg) = 10
+                THEN c.imo_first_overshoot_deg END  AS os1_10_deg,
+           CASE WHEN round(c.rudder_nominal_deg) = 10 AND round(c.trigger_nominal_deg) = 10
+                THEN c.imo_second_overshoot_deg END AS os2_10_deg,
+           CASE WHEN round(c.rudder_nominal_deg) = 20 AND round(c.trigger_nominal_deg) = 20
+                THEN c.imo_first_overshoot_deg END  AS os1_20_deg
+    FROM vessels_banded AS v
+    JOIN trials AS t USING (vessel_id)
+    LEFT JOIN output_error_ok AS k ON k.trial_id = t.trial_id
+    LEFT JOIN zigzag_characteristics AS c ON c.trial_id = t.trial_id
+    WHERE t.kind = 'zigzag'
+),
+all_vessels AS (
+    -- vessels without any zigzag still count in their group
+    SELECT v.hull_form, v.cb_band, v.vessel_id, v.block_coefficient, NULL AS trial_id,
+           NULL::DOUBLE AS K_prime, NULL::DOUBLE AS T_prime,
+           NULL::DOUBLE AS os1_10_deg, NULL::DOUBLE AS os2_10_deg, NULL::DOUBLE AS os1_20_deg
+    FROM vessels_banded AS v
+    UNION ALL BY NAME
+    SELECT * FROM per_trial
+)
+SELECT CASE WHEN grouping(hull_form) = 0 THEN 'hull_form' ELSE 'cb_band' END AS grouping,
+       coalesce(hull_form, cb_band)           AS group_name,
+       count(DISTINCT vessel_id)              AS n_vessels,
+       count(DISTINCT trial_id)               AS n_zigzags,
+       min(block_coefficient)                 AS cb_min,
+       max(block_coefficient)                 AS cb_max,
+       count(K_prime)                         AS n_kt_ok,
+       avg(K_prime)                           AS K_prime_mean,
+       stddev_samp(K_prime)                   AS K_prime_stddev,
+       min(K_prime)                           AS K_prime_min,
+       max(K_prime)                           AS K_prime_max,
+       avg(T_prime)                           AS T_prime_mean,
+       stddev_samp(T_prime)                   AS T_prime_stddev,
+       min(T_prime)                           AS T_prime_min,
+       max(T_prime)                           AS T_prime_max,
+       count(os1_10_deg)                      AS n_zz10,
+       avg(os1_10_deg)                        AS os1_10_mean_deg,
+       stddev_samp(os1_10_deg)                AS os1_10_stddev_deg,
+       min(os1_10_deg)                        AS os1_10_min_deg,
+       max(os1_10_deg)                        AS os1_10_max_deg,
+       avg(os2_10_deg)                        AS os2_10_mean_deg,
+       stddev_samp(os2_10_deg)                AS os2_10_stddev_deg,
+       min(os2_10_deg)                        AS os2_10_min_deg,
+       max(os2_10_deg)                        AS os2_10_max_deg,
+       count(os1_20_deg)                      AS n_zz20,
+       avg(os1_20_deg)                        AS os1_20_mean_deg,
+       stddev_samp(os1_20_deg)                AS os1_20_stddev_deg,
+       min(os1_20_deg)                        AS os1_20_min_deg,
+       max(os1_20_deg)                        AS os1_20_max_deg
+FROM all_vessels
+GROUP BY GROUPING SETS ((hull_form), (cb_band));

@@ -1,0 +1,82 @@
+-- Per vessel: particulars, trial counts, median K [1/s], T [s], K' [-], T' [-] per identification method
+-- (over the vessel's trials whose estimate has status 'ok'), IMO verdict counts, and Hasegawa's
+-- lambda1..lambda3 and predicted J [%] (given and J-optimal autopilot) for the constant_speed constraint.
+CREATE OR REPLACE VIEW vessel_summary AS
+WITH trial_counts AS (
+    SELECT vessel_id,
+           count(*)                                       AS n_trials,
+           count(*) FILTER (WHERE kind = 'zigzag')         AS n_zigzags,
+           count(*) FILTER (WHERE kind = 'course_keeping') AS n_course_keeping
+    FROM trials
+    GROUP BY vessel_id
+),
+ok_estimates AS (
+    SELECT k.vessel_id, k.method, k.K, k.T, k.K_prime, k.T_prime
+    FROM kt_estimates AS k
+    JOIN trials AS t USING (trial_id)
+    WHERE k.status = 'ok'
+),
+medians_per_method AS (
+    SELECT vessel_id,
+           count(*)         FILTER (WHERE method = 'output_error')  AS n_ok_output_error,
+           median(K)        FILTER (WHERE method = 'output_error')  AS K_output_error,
+           median(T)        FILTER (WHERE method = 'output_error')  AS T_output_error,
+           median(K_prime)  FILTER (WHERE method = 'output_error')  AS K_prime_output_error,
+           median(T_prime)  FILTER (WHERE method = 'output_error')  AS T_prime_output_error,
+           count(*)         FILTER (WHERE method = 'exact_match')   AS n_ok_exact_match,
+           median(K)        FILTER (WHERE method = 'exact_match')   AS K_exact_match,
+           median(T)        FILTER (WHERE method = 'exact_match')   AS T_exact_match,
+           median(K_prime)  FILTER (WHERE method = 'exact_match')   AS K_prime_exact_match,
+           median(T_prime)  FILTER (WHERE method = 'exact_match')   AS T_prime_exact_match,
+           count(*)         FILTER (WHERE method = 'journee_quick') AS n_ok_journee_quick,
+           median(K)        FILTER (WHERE method = 'journee_quick') AS K_journee_quick,
+           median(T)        FILTER (WHERE method = 'journee_quick') AS T_journee_quick,
+           median(K_prime)  FILTER (WHERE method = 'journee_quick') AS K_prime_journee_quick,
+           median(T_prime)  FILTER (WHERE method = 'journee_quick') AS T_prime_journee_quick
+    FROM ok_estimates
+    GROUP BY vessel_id
+),
+imo_verdicts AS (
+    SELECT c.vessel_id,
+           count(*) FILTER (WHERE c.imo_pass)          AS imo_passed,
+           count(*) FILTER (WHERE NOT c.imo_pass)      AS imo_failed,
+           count(*) FILTER (WHERE c.imo_pass IS NULL)  AS imo_not_assessed
+    FROM zigzag_characteristics AS c
+    JOIN trials AS t USING (trial_id)
+    GROUP BY c.vessel_id
+),
+weights_constant_speed AS (
+    SELECT vessel_id, lambda1, lambda2, lambda3
+    FROM weighting_factors
+    WHERE "constraint" = 'constant_speed'
+),
+predicted_j_constant_speed AS (
+    SELECT vessel_id,
+           max(J) FILTER (WHERE scope = 'vessel_given_autopilot')   AS J_given_autopilot,
+           max(J) FILTER (WHERE scope = 'vessel_optimal_autopilot') AS J_optimal_autopilot
+    FROM criterion
+    WHERE "constraint" = 'constant_speed' AND status = 'ok' AND scope <> 'record'
+    GROUP BY vessel_id
+)
+SELECT v.vessel_id, v.name, v.hull_form,
+       v.block_coefficient, v.lpp_m, v.speed_mps, v.l_over_v_s,
+       coalesce(n.n_trials, 0)         AS n_trials,
+       coalesce(n.n_zigzags, 0)        AS n_zigzags,
+       coalesce(n.n_course_keeping, 0) AS n_course_keeping,
+       coalesce(m.n_ok_output_error, 0) AS n_ok_output_error,
+       m.K_output_error, m.T_output_error, m.K_prime_output_error, m.T_prime_output_error,
+       coalesce(m.n_ok_exact_match, 0) AS n_ok_exact_match,
+       m.K_exact_match, m.T_exact_match, m.K_prime_exact_match, m.T_prime_exact_match,
+       coalesce(m.n_ok_journee_quick, 0) AS n_ok_journee_quick,
+       m.K_journee_quick, m.T_journee_quick, m.K_prime_journee_quick, m.T_prime_journee_quick,
+       coalesce(i.imo_passed, 0)       AS imo_passed,
+       coalesce(i.imo_failed, 0)       AS imo_failed,
+       coalesce(i.imo_not_assessed, 0) AS imo_not_assessed,
+       w.lambda1, w.lambda2, w.lambda3,
+       p.J_given_autopilot, p.J_optimal_autopilot
+FROM vessels AS v
+LEFT JOIN trial_counts AS n USING (vessel_id)
+LEFT JOIN medians_per_method AS m USING (vessel_id)
+LEFT JOIN imo_verdicts AS i USING (vessel_id)
+LEFT JOIN weights_constant_speed AS w USING (vessel_id)
+LEFT JOIN predicted_j_constant_speed AS p USING (vessel_id);
