@@ -120,7 +120,7 @@ def _extreme(t, ys, lo, hi, band, smooth_n):
     v = ys[sel]
     vs = np.convolve(v, np.ones(smooth_n) / smooth_n, mode="same") if smooth_n > 1 else v
     k = int(np.argmax(vs[smooth_n // 2: v.size - smooth_n // 2]) + smooth_n // 2) if v.size > smooth_n else int(np.argmax(vs))
-    if k == 0 or k == v.size - 1:
+    if k <= smooth_n // 2 or k >= v.size - 1 - smooth_n // 2:  # peak on the edge: not an extreme
         return math.nan, math.nan
     peak = vs[k]
     a = k
@@ -335,10 +335,15 @@ def detect_trial(frame: pd.DataFrame, vessel: Vessel | None, meta: TrialMeta | N
     if meta.trigger_deg is not None:
         trig = float(meta.trigger_deg)
     else:
+        # helmsman delays put y_ex beyond the trigger (an early order up to ~1 deg short
+        # of it): the largest standard angle below min(y_ex) + 1 deg
         exc = np.array([sides[i - 1] * y_ex[i] for i in range(1, n)])
         base = float(np.min(exc))
-        cands = [s for s in STANDARD_ANGLES if s <= base + 0.5]
-        trig = max(cands) if cands and base - max(cands) < 4.0 else round(base, 1)
+        cands = [s for s in STANDARD_ANGLES if s <= base + 1.0]
+        if cands and base - max(cands) < 4.0:
+            trig = max(cands)
+        else:
+            trig = round(base, 1)
     med_exc = float(np.median([sides[i - 1] * y_ex[i] for i in range(1, n)]))
     if med_exc < 1.5 and meta.kind != "zigzag":
         return not_zigzag("course_keeping", None)

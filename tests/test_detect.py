@@ -1,0 +1,189 @@
+"""Detect stage: executes, triggers, overshoots, periods, the ideal-manoeuvre
+corrections, nominal-angle inference, course keeping, the IMO verdict, and the
+real MARIN KVLCC2 runs.
+
+Forward model: pipeline.physics.zigzag.simulate_zigzag (exact FOH plant), seeded rng.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from pipeline.detect import detect_trial
+from pipeline.physics import journee as J
+from pipeline.physics.zigzag import LinearNomoto, simulate_zigzag
+from pipeline.vessel import TrialMeta, Vessel
+
+MARIN = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "kvlcc2_marin"
+
+
+def vessel(lpp=150.0, speed_mps=7.5) -> Vessel:
+    return Vessel(id="v", name="v", hull_form="cargo", lpp_m=lpp, beam_m=20.0, draught_m=8.0,
+                  block_coefficient=0.7, speed_kn=speed_mps / (1852 / 3600), rudder_area_m2=20.0)
+
+
+def make_trial(K, T, delta_r=0.0, rudder=10.0, trigger=None, *, rate=2.32, first_side=1,
+               delays=0.0, psi0=0.0, dt=0.1, noise=0.0, quant=0.0, n_executes=8,
+               approach_s=30.0, seed=0):
+    """A simulated zigzag as a canonical frame, optionally with heading noise [deg] and
+    quantisation [deg] (heading and rudder), sampled every ``dt`` [s].
+
+    ``n_executes=8`` so that the 7th trigger crossing (end of period 3) is in the record
+    (simulate_zigzag stops at the crossing after its last execute)."""
+    rng = np.random.default_rng(seed)
+    zs = simulate_zigzag(LinearNomoto(K, T, delta_r), rudder, trigger, first_side=first_side,
+                         n_executes=n_executes, rudder_rate_deg_s=rate, approach_s=approach_s,
+                         helmsman_delay_s=delays, psi0_deg=psi0, dt_out=dt)
+    psi = zs.heading_deg + noise * rng.standard_normal(zs.t.size)
+    d = zs.rudder_deg.copy()
+    if quant:
+        psi = np.round(psi / quant) * quant
+        d = np.round(d / quant) * quant
+    frame = pd.DataFrame({"t": zs.t, "heading_deg": psi, "rudder_deg": d,
+                          "yaw_rate_deg_s": zs.yaw_rate_deg_s, "speed_mps": np.nan})
+    return frame, zs
+
+
+def test_noise_free_events_and_characteristics():
+    """Executes to 1e-6 s (line fit of an exact ramp), trigger crossings to the simulator's
+    0.01 s snapping, characteristics equal to the exact event-driven zigzag (same definitions)."""
+    K, T, dr = 0.1, 50.0, 0.5
+    frame, zs = make_trial(K, T, dr, psi0=370.0)
+    det = detect_trial(frame, vessel(), TrialMeta())
+    assert det.kind == "zigzag" and det.first_side == 1
+    assert (det.rudder_nominal_deg, det.trigger_nominal_deg) == (10.0, 10.0)
+    assert det.psi0_deg == pytest.approx(370.0, abs=1e-9)
+    te = np.array([r["t_execute_s"] for r in det.periods])
+    np.testing.assert_allclose(te, zs.execute_times_s, atol=1e-6)
+    t1 = np.array([r["t_trigger_s"] for r in det.periods[1:]])
+    np.testing.assert_allclose(t1, zs.trigger_times_s[:-1], atol=0.01)
+    c = det.characteristics
+    assert c["n_periods"] == 3 and c["periods_used"] == "2,3" and c["flags"] is None
+    ez = J.event_zigzag(K, T, dr, 10.0, 10.0, 2.32, n_executes=8)
+    ref = J.zigzag_characteristics(ez, (2, 3))
+    assert c["t_p_ideal_s"] == pytest.approx(ref["t_p"], abs=0.02)   # 2 x 0.01 s snapping
+    assert c["y_a_ideal_deg"] == pytest.approx(ref["y_a"], abs=2e-3)
+    assert c["y_g_ideal_deg"] == pytest.approx(ref["y_g"], abs=2e-3)
+    assert c["d_a_deg"] == pytest.approx(10.0, abs=1e-9)
+    assert c["rudder_rate_deg_s"] == pytest.approx(2.32, rel=1e-9)
+    assert c["t_r_s"] == pytest.approx(20.0 / 2.32, rel=1e-9)
+    # raw overshoot: the simulator orders the rudder up to 0.01 s after the trigger (grid),
+    # i.e. 0.01 s x 0.8 deg/s later than the exact ideal zigzag
+    assert c["imo_first_overshoot_deg"] == pytest.approx(ez.extreme_deg[1] - 10.0, abs=0.01)
+
+
+@pytest.mark.parametrize("psi0", [-725.3, 0.0, 359.9, 1234.5])
+def test_heading_anywhere_and_port_first(psi0):
+    frame, zs = make_trial(0.06, 30.0, -1.0, rudder=20.0, trigger=20.0, first_side=-1, psi0=psi0,
+                           noise=0.05, quant=0.1, dt=0.5, seed=3)
+    det = detect_trial(frame, vessel(), TrialMeta())
+    assert det.first_side == -1 and (det.rudder_nominal_deg, det.trigger_nominal_deg) == (20.0, 20.0)
+    assert det.psi0_deg == pytest.approx(psi0, abs=0.05)  # mean of 60 samples of 0.05 deg noise
+
+
+def test_nominal_20_10_inferred_and_meta_respected():
+    frame, _ = make_trial(0.08, 40.0, 0.0, rudder=20.0, trigger=10.0, delays=1.0, dt=0.2)
+    det = detect_trial(frame, vessel(), TrialMeta())
+    assert (det.rudder_nominal_deg, det.trigger_nominal_deg) == (20.0, 10.0)
+    assert det.characteristics["imo_pass"] is None  # MSC.137(76) sets no 20/10 criterion
+    det2 = detect_trial(frame, vessel(), TrialMeta(rudder_deg=20, trigger_deg=10, first_side="starboard"))
+    assert det2.trigger_nominal_deg == 10.0 and not any("contradicts" in w for w in det2.warnings)
+
+
+def test_fewer_periods_flagged():
+    frame, _ = make_trial(0.1, 50.0, n_executes=4)
+    det = detect_trial(frame, vessel(), TrialMeta())
+    assert det.characteristics["n_periods"] == 1
+    assert "only 1 complete period" in det.characteristics["flags"]
+
+
+def test_course_keeping_recognised():
+    """An autopilot record: small rudder (+-2 deg), heading within a degree: no zigzag."""
+    rng = np.random.default_rng(7)
+    t = np.arange(0, 1200, 0.5)
+    d = np.clip(np.cumsum(rng.normal(0, 0.2, t.size)) * 0.1, -2, 2)
+    psi = 87.0 + 0.5 * np.sin(2 * np.pi * t / 90) + rng.normal(0, 0.05, t.size)
+    gap = np.zeros(t.size, dtype=bool)
+    gap[1000] = True
+    frame = pd.DataFrame({"t": t, "heading_deg": psi, "rudder_deg": d, "gap_before": gap})
+    det = detect_trial(frame, vessel(), TrialMeta())
+    assert det.kind == "course_keeping" and det.periods == [] and det.characteristics is None
+    assert len(det.segments) == 2 and det.segments[0][0] == 0.0
+    det2 = detect_trial(make_trial(0.1, 50.0)[0], vessel(), TrialMeta(kind="course_keeping"))
+    assert det2.kind == "course_keeping"
+
+
+def test_imo_verdict_from_vessel():
+    frame, _ = make_trial(0.1, 50.0)
+    v = vessel(lpp=150.0, speed_mps=7.5)          # L/V = 20 s -> limits 15 and 32.5 deg
+    c = detect_trial(frame, v, TrialMeta()).characteristics
+    assert c["l_over_v_s"] == pytest.approx(20.0)
+    assert (c["imo_first_limit_deg"], c["imo_second_limit_deg"]) == pytest.approx((15.0, 32.5))
+    assert c["imo_pass"] == (c["imo_first_overshoot_deg"] <= 15.0 and c["imo_second_overshoot_deg"] <= 32.5)
+
+
+CASES_D = [(0.1, 50.0, 10.0), (0.05, 20.0, 10.0), (0.2, 100.0, 20.0), (0.03, 8.0, 20.0)]
+
+
+@pytest.mark.parametrize("K,T,d", CASES_D)
+def test_ideal_corrections_recover_undelayed_zigzag(K, T, d):
+    """(d) A delayed-helmsman zigzag, after the y_ex and t2 - t1 corrections, gives the
+    characteristics of the same ship's undelayed zigzag.
+
+    Tolerance: Journée's correction assumes zero yaw acceleration between t1 and t2; the
+    neglected rate change over a delay dt is dr = (K d - r1) dt / T, which shifts the
+    following heading by up to dr T = (K d - r1) dt <= K d dt. We allow 0.6 K d dt on y_a
+    (the measured error is about 0.2-0.5 K d dt) and 1.2 K d dt / r1 ~ dt-scale on t_p,
+    where r1 is the yaw rate at the trigger. Without the corrections the errors are
+    several times larger (checked below)."""
+    dt_delay = 2.0
+    ref = detect_trial(make_trial(K, T, 0.3, d)[0], vessel(), TrialMeta()).characteristics
+    rng = np.random.default_rng(11)
+    delays = rng.uniform(0.5 * dt_delay, 1.5 * dt_delay, 7)
+    f, zs = make_trial(K, T, 0.3, d, delays=delays)
+    c = detect_trial(f, vessel(), TrialMeta()).characteristics
+    r1 = np.abs(zs.yaw_rate_deg_s[np.searchsorted(zs.t, zs.trigger_times_s[2:6])]).mean()
+    tol_y = 0.6 * K * d * dt_delay
+    tol_t = 1.2 * K * d * dt_delay / r1 * dt_delay
+    err_y = abs(c["y_a_ideal_deg"] - ref["y_a_deg"])
+    err_t = abs(c["t_p_ideal_s"] - ref["t_p_s"])
+    assert err_y <= tol_y
+    assert err_t <= tol_t
+    assert abs(c["y_g_ideal_deg"] - ref["y_g_deg"]) <= tol_y
+    assert abs(c["y_a_deg"] - ref["y_a_deg"]) > 1.5 * err_y       # the correction helps
+    assert abs(c["t_p_s"] - ref["t_p_s"]) > 2.0 * err_t
+
+
+# ----------------------------------------------------------------------------- MARIN KVLCC2
+def marin_frame(name: str) -> pd.DataFrame:
+    """Parse a MARIN .dat (3 header lines; columns time, x0, y0, phi, psi, u, v, p, r, delta,
+    rev); time rebuilt from the row index x 0.1353 s; delta negated (MARIN: + delta -> - r)."""
+    a = np.loadtxt(MARIN / f"MARIN_FREE_KVLCC2_zz_{name}_m.dat", skiprows=3)
+    return pd.DataFrame({"t": np.arange(a.shape[0]) * 0.1353, "heading_deg": a[:, 4],
+                         "rudder_deg": -a[:, 9], "yaw_rate_deg_s": -a[:, 8], "speed_mps": a[:, 5]})
+
+
+KVLCC2 = Vessel(id="kvlcc2", name="KVLCC2", hull_form="tanker", lpp_m=320.0, beam_m=58.0, draught_m=20.8,
+                block_coefficient=0.81, speed_kn=7.98 / (1852 / 3600), rudder_area_m2=112.6)
+# ../shared/data/kvlcc2_marin/README.md, table "Figures a careful analysis should come close to"
+MARIN_OVERSHOOTS = {"10": (9.4, 15.1), "-10": (8.1, 22.0), "20": (15.6, 12.8), "-20": (12.7, 15.9)}
+
+
+@pytest.mark.skipif(not MARIN.is_dir(), reason="MARIN KVLCC2 data not present")
+@pytest.mark.parametrize("name", list(MARIN_OVERSHOOTS))
+def test_marin_overshoots(name):
+    """(f) overshoot angles within 0.5 deg of the README table (its figures are rounded to
+    0.1 deg; the heading column has 3 significant digits)."""
+    det = detect_trial(marin_frame(name), KVLCC2, TrialMeta())
+    nominal = abs(float(name))
+    assert det.kind == "zigzag"
+    assert (det.rudder_nominal_deg, det.trigger_nominal_deg) == (nominal, nominal)
+    c = det.characteristics
+    first, second = MARIN_OVERSHOOTS[name]
+    assert c["imo_first_overshoot_deg"] == pytest.approx(first, abs=0.5)
+    assert c["imo_second_overshoot_deg"] == pytest.approx(second, abs=0.5)
+    assert c["imo_pass"] is True  # L/V = 40 s: limits 20/40 deg (10/10), 25 deg (20/20)
