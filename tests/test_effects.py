@@ -1,0 +1,81 @@
+"""Effects library: open-loop simulations agree with the closed-loop plants and
+reduce to the base model when the effect vanishes (pipeline.physics.effects)."""
+
+import numpy as np
+import pytest
+
+from pipeline.physics import effects as fx
+from pipeline.physics.nomoto import simulate_heading
+from pipeline.physics.zigzag import LinearNomoto, simulate_zigzag
+
+K, T = 0.1, 20.0
+
+
+def _zz(plant, amp=10.0):
+    return simulate_zigzag(plant, amp, n_executes=5, dt_out=0.5, dt=0.05, max_half_cycle_s=400)
+
+
+def test_every_effect_is_described():
+    for name, info in fx.EFFECTS.items():
+        assert info.name == name and info.explanation and info.signature
+        assert info.scope in ("vessel", "trial")
+        for p in info.params:
+            assert p.unit and p.lower <= p.x0 <= p.upper
+
+
+@pytest.mark.parametrize("effect, kw, params, extra", [
+    ("neutral_rudder", {"delta_r_deg": 1.0}, {"delta_r_deg": 1.0}, {}),
+    ("nonlinear_damping", {"alpha": 0.5}, {"alpha_s2_deg2": 0.5}, {}),
+    ("second_order", {"T2": 3.0, "T3": 1.5}, {"T2_s": 3.0, "T3_s": 1.5}, {}),
+    ("dead_time", {"tau_s": 2.0}, {"tau_s": 2.0}, {}),
+    ("heading_drift", {"drift_deg_min": 1.0}, {}, {"drift_deg_min": 1.0}),
+    ("wave_yaw", {"amplitude_deg": 0.5, "period_s": 9.0, "phase_deg": 30.0}, {}, {"wave": (0.5, 9.0, 30.0)}),
+])
+def test_open_loop_reproduces_closed_loop_plant(effect, kw, params, extra):
+    z = _zz(fx.make_plant(effect, K, T, **kw))
+    psi, _ = fx.simulate_extended(z.t, z.rudder_deg, K, T, params, 0.0, 0.0, **extra)
+    psi = psi - psi[0] + z.heading_deg[0]  # both start from the measured heading
+    # the open-loop rudder is linear between 0.5 s samples; the plant saw the exact ramps:
+    # kinks inside a sample interval cost ~0.01 deg (well below the 0.05 deg logger noise)
+    assert np.max(np.abs(psi - z.heading_deg)) < 0.02
+
+
+def test_speed_loss_plant_and_open_loop():
+    plant = fx.SpeedLossPlant(K, T, 8.0, k_u=0.1, T_u_s=60.0)
+    z = _zz(plant)
+    U = plant.speed_trace(z.t, z.yaw_rate_deg_s)
+    assert 7.0 < U.min() < 7.99 and U.max() == pytest.approx(8.0)
+    psi, _ = fx.simulate_extended(z.t, z.rudder_deg, K, T, {"exponent": 1.0}, 0.0, 0.0, speed_mps=U)
+    assert np.max(np.abs(psi - z.heading_deg)) < 0.02
+
+
+def test_effects_vanish_to_the_base_model():
+    z = _zz(LinearNomoto(K, T))
+    base, _ = simulate_heading(z.t, z.rudder_deg, K, T)
+    for params in ({"alpha_s2_deg2": 0.0}, {"tau_s": 0.0}, {"T2_s": 2.0, "T3_s": 2.0}):
+        psi, _ = fx.simulate_extended(z.t, z.rudder_deg, K, T, params)
+        # RK4 at h/T = 0.025 and the 1e-4 split of equal time constants: < 1e-4 deg
+        assert np.max(np.abs(psi - base)) < 1e-4
+    psi, _ = fx.simulate_norrbin(z.t, z.rudder_deg, K, T, 0.0)
+    assert np.max(np.abs(psi - base)) < 1e-4
+
+
+def test_norrbin_steady_turn():
+    # steady state of r + alpha r^3 = K delta (Norrbin 1963)
+    t = np.arange(0, 400, 0.5)
+    _, r = fx.simulate_norrbin(t, np.full(t.size, 10.0), K, T, 0.5)
+    r_ss = r[-1]
+    assert r_ss + 0.5 * r_ss ** 3 == pytest.approx(K * 10.0, rel=1e-6)
+
+
+def test_second_order_dc_gain_and_split():
+    K1, Ta, K2, Tb = fx.second_order_split(K, 20.0, 3.0, 1.0)
+    assert K1 + K2 == pytest.approx(K)
+    t = np.arange(0, 600, 0.5)
+    _, r = fx.simulate_second_order(t, np.full(t.size, 5.0), K, 20.0, 3.0, 1.0)
+    assert r[-1] == pytest.approx(K * 5.0, rel=1e-6)
+
+
+def test_unknown_effect_named():
+    with pytest.raises(ValueError, match="unknown effect"):
+        fx.make_plant("magic", K, T)
