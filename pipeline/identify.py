@@ -85,9 +85,17 @@ def _periods_used(ch):
 
 
 def _match(ch, q, vessel, periods):
-    if q is None:
+    if ch is None or ch.get("t_p_s") is None or ch.get("y_a_deg") is None:
         return _row("exact_match", vessel, status="not_applicable",
-                    reason="needs the quick-method start (method 1 failed or not applicable)")
+                    reason="no complete zigzag period to take t_p and y_a from")
+    start_flags = []
+    if q is None:  # start from the infinite-rate inversion instead (crude, but has a root)
+        a = ch["trigger_nominal_deg"] / ch["d_a_deg"]
+        q = quick_method(ch["t_p_ideal_s"], ch["y_a_ideal_deg"], ch["d_a_deg"], 0.0, a=a)
+        start_flags.append("started from the infinite-rate inversion (quick method failed)")
+        if not q.ok:
+            return _row("exact_match", vessel, status="failed",
+                        reason=f"no starting point: quick method and infinite-rate inversion failed ({q.reason})")
     per = _periods_used(ch)
     n_exec = 2 * max(per) + 1
     da, trig, rate = ch["d_a_deg"], ch["trigger_nominal_deg"], ch["rudder_rate_deg_s"]
@@ -123,7 +131,7 @@ def _match(ch, q, vessel, periods):
     if not res.success or worst > 1e-6:
         return _row("exact_match", vessel, status="failed", iterations=calls[0],
                     reason=f"characteristics not matched (max relative residual {worst:.2e}; {res.message})")
-    flags = [ch["flags"]] if ch.get("flags") else []
+    flags = start_flags + ([ch["flags"]] if ch.get("flags") else [])
     return _row("exact_match", vessel, K, T, dr, iterations=calls[0], flags=flags)
 
 
