@@ -113,7 +113,7 @@ def sample_vessels() -> list[SampleVessel]:
                      {"lpp_m": 250.0, "beam_m": 32.2, "draught_m": 11.0, "block_coefficient": 0.60,
                       "speed_kn": 21.0, "rudder_area_m2": 61.0, "rudder_aspect_ratio": 1.8,
                       "propeller_diameter_m": 8.0, "wake_fraction": 0.25, "thrust_deduction": 0.18},
-                     k_prime=2.6, t_prime=1.6, delta_r_deg=-0.2, rate_hz=2.0,
+                     k_prime=2.6, t_prime=1.6, delta_r_deg=-0.2, rate_hz=1.0,
                      talkers={"HDT": "GP", "ROT": "HE", "RSA": "II", "RMC": "GP", "VTG": "GP", "ZDA": "GP"},
                      date="2026-03-23"),
     ]
@@ -201,7 +201,10 @@ def generate(out_dir) -> dict:
             common = dict(rng=rng, speed_mps=v.speed_mps, start=start,
                           start_pos=(54.0 + 0.1 * vi, 7.0 + 0.2 * ti))
             if kind == "zigzag":
+                # 9 rudder orders: periods 1-3 complete, so Journée's mean over
+                # the 2nd and 3rd periods is available (detect flags fewer)
                 rec = simulate_zigzag_record(plant, rud, trig, first_side=side, rate_hz=v.rate_hz,
+                                             n_executes=9,
                                              helmsman_delay_s=(0.5, 3.0), start_heading_deg=course,
                                              **common)
             else:
@@ -238,7 +241,7 @@ def generate(out_dir) -> dict:
     bad.append((p, "invalid_vessel_toml", "a good log in a vessel folder without vessel.toml"))
     v = vessels[2]
     plant = LinearNomoto(K=v.K, T=v.T, delta_r_deg=v.delta_r_deg)
-    rec = simulate_zigzag_record(plant, 10.0, 10.0, rate_hz=1.0, rng=rng, speed_mps=v.speed_mps,
+    rec = simulate_zigzag_record(plant, 10.0, 10.0, rate_hz=1.0, rng=rng, speed_mps=v.speed_mps, n_executes=3,
                                  start_heading_deg=150.0,
                                  start=datetime(2026, 3, 17, 9, 0, tzinfo=timezone.utc))
     p = out / v.id / f"{v.id}-badcs.nmea"
