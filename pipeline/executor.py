@@ -14,6 +14,8 @@ from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
 
 EXECUTORS = ("local", "dask", "serial")
+PRELOAD = ["pipeline.worker", "pipeline.ingest", "pipeline.detect", "pipeline.identify",
+           "pipeline.criterion", "pipeline.gaps", "pipeline.reporting"]
 
 
 class SerialExecutor(Executor):
@@ -45,6 +47,8 @@ def make_executor(kind: str = "local", workers: int | None = None,
         yield SerialExecutor()
     elif kind == "local":
         ctx = multiprocessing.get_context("forkserver")
+        # import the heavy stage modules once in the fork server, not in every worker
+        ctx.set_forkserver_preload(PRELOAD)
         with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as ex:
             yield ex
     elif kind == "dask":
