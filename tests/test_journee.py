@@ -122,3 +122,26 @@ def test_imo_verdict():
     v = imo_verdict(12.0, 10, 10, 11.5, 20.0)
     assert v.passed is False and "first overshoot 11.5 > 11.0" in v.reason
     assert imo_verdict(12.0, 20, 10, 5.0, 5.0).passed is None
+
+
+def test_make_charts_writes_figures_and_tables(tmp_path):
+    """Figures 4-7 as PNG, the coefficient table as Parquet with the DDL's columns."""
+    import duckdb
+    import pandas as pd
+    from pathlib import Path
+
+    from pipeline.charts import make_charts
+
+    res = make_charts(tmp_path)
+    assert len(res["figures"]) == 4 and all(p.stat().st_size > 10_000 for p in res["figures"])
+    df = res["journee_coefficients"]
+    assert pd.read_parquet(tmp_path / "journee_coefficients.parquet").shape == df.shape
+    ddl = (Path(__file__).resolve().parents[1] / "sql/schema/023_journee_coefficients.sql").read_text()
+    con = duckdb.connect()
+    con.execute(ddl)
+    con.register("d", df)
+    con.execute("INSERT INTO journee_coefficients BY NAME SELECT * FROM d")
+    assert con.execute("SELECT count(*) FROM journee_coefficients").fetchone()[0] == len(df)
+    # C1 -> 4 + 0.25 K T for a fast rudder and small K T (the paper's approximation, K > 0)
+    fast = df[(df.t_rate == 1000.0) & (df.kt < 3)]
+    np.testing.assert_allclose(fast.c1, 4 + 0.25 * fast.kt, rtol=0.05)
