@@ -219,3 +219,69 @@ def test_stamps_in_unix_seconds_with_ms_elsewhere(tmp_path):
     lines += [tag(f"c:{int(EPOCH_2026) + i}") + sentence("AGRSA,0.0,A,,V") for i in range(0, 200)]
     res = ingest_file(_write(tmp_path, "m.nmea", lines), vessel(), TrialMeta())
     np.testing.assert_allclose(res.frame["t"], np.arange(200.0))
+
+
+# ----------------------------------------------------------------------------- fuzz regressions
+
+def test_iso_prefix_with_non_ascii_bytes(tmp_path, trial):
+    # fuzz (tests/fuzz_targets.py, mutated .log): high bytes before the ISO stamp crashed numpy's
+    # string -> datetime64 array conversion (segfault); the stamp is now checked byte by byte
+    lines = nmea_lines(trial, "iso")
+    junk = bytes(np.random.default_rng(3).integers(128, 256, 12, dtype=np.uint8))
+    data = ("\n".join(lines) + "\n").encode()
+    data = data.replace(lines[7].encode(), junk + b"CS" + lines[7].encode(), 1)
+    data = data.replace(lines[20].encode(), b"\xe7\xf94\xe4u\xcc\xa9p\xb0R\xccCS" + lines[20].encode(), 1)
+    p = tmp_path / "i.log"
+    p.write_bytes(data)
+    res = ingest_file(p, vessel(), TrialMeta())
+    # line 20 is an HDT: without its stamp it takes the previous line's, a duplicate instant
+    assert res.source_format == "nmea_iso" and len(res.frame) == trial.t.size - 1
+    assert (np.diff(res.frame["t"]) > 0).all()
+
+
+@pytest.mark.parametrize("stamp", ["2026-03-02T10:00:00.100+00:00", "2026-03-02 10:00:00.100",
+                                   "2026-03-02T11:00:00.100+0100", "2026-03-02T10:00:00.1Z"])
+def test_iso_prefix_variants_parse(tmp_path, stamp):
+    from pipeline.ingest.nmea import parse_nmea
+    res = parse_nmea(f"{stamp} {sentence('HEHDT,1.0,T')}\n".encode())
+    assert res.sentences["HDT"]["time_s"][0] == pytest.approx(EPOCH_2026 + 0.1, abs=1e-6)
+
+
+@pytest.mark.parametrize("stamp", ["2026-02-30T10:00:00Z", "2026-03-02T24:00:00Z", "2026-03-02T10:00Z",
+                                   "2026-03-02T10:00:00.Z", "2026-03-02T10:00:00 junk",
+                                   "2026-03-02T10:00:00.100\xe7Z"])
+def test_invalid_iso_prefixes_give_no_time(stamp):
+    from pipeline.ingest.nmea import parse_nmea
+    res = parse_nmea(stamp.encode("latin1") + f" {sentence('HEHDT,1.0,T')}\n".encode())
+    assert np.isnan(res.sentences["HDT"]["time_s"][0])
+
+
+def test_csv_rows_with_extra_or_missing_fields_are_dropped_and_counted(tmp_path, trial):
+    # fuzz: "Error tokenizing data. C error: Expected 5 fields in line 5, saw 6" escaped from pandas
+    rows = canonical_csv(trial).splitlines()
+    rows[4] += ",7.5"  # 6 fields (file line 5)
+    rows[9] = rows[9].rsplit(",", 2)[0]  # 3 fields
+    rows[12] = rows[12].replace(",", ',"', 1)  # an unbalanced quote is just a bad value
+    res = ingest_file(_write(tmp_path, "x.csv", rows), vessel(), TrialMeta())
+    assert res.lines_total == trial.t.size and res.lines_bad == 3
+    assert any("2 malformed rows dropped (not 5 fields; first at line 5)" in w for w in res.warnings)
+    assert len(res.frame) == trial.t.size - 3
+
+
+def test_csv_first_data_row_with_an_extra_field(tmp_path, trial):
+    # pandas would take the first column as the index (implicit index) and shift every column
+    rows = canonical_csv(trial).splitlines()
+    rows[1] += ",1.0"
+    res = ingest_file(_write(tmp_path, "x.csv", rows), vessel(), TrialMeta())
+    assert res.lines_bad == 1 and len(res.frame) == trial.t.size - 1
+    np.testing.assert_allclose(res.frame["rudder_deg"], trial.rudder[1:])
+
+
+def test_format_file_rows_with_wrong_field_counts(tmp_path, trial):
+    rows = bridgelog_eu(trial).split("\r\n")
+    rows[5] += ";1,0;2,0"
+    rows[8] = rows[8].split(";")[0]
+    res = ingest_file(_write(tmp_path, "b.csv", "\r\n".join(rows), end=""), vessel(),
+                      TrialMeta(format="bridgelog_eu"))
+    assert res.lines_bad == 2 and len(res.frame) == trial.t.size - 2
+    assert any("2 malformed rows dropped (not 5 fields; first at line 6)" in w for w in res.warnings)

@@ -186,11 +186,11 @@ def ingest_file(path, vessel: Vessel, meta: TrialMeta | None = None,
         lines_total, lines_bad = read.lines_total, read.lines_bad
         warnings.extend(read.warnings)
         if lines_total and lines_bad > MAX_BAD_FRACTION * lines_total:
-            raise TrialDataError(f"too few valid rows: {lines_bad} of {lines_total} have no valid time "
-                                 "or heading", path=p, field=raw.fields.get("heading_deg"),
+            raise TrialDataError(f"too few valid rows: {lines_bad} of {lines_total} are malformed or "
+                                 "have no valid time or heading", path=p, field=raw.fields.get("heading_deg"),
                                  reason="too_few_valid_lines")
         if lines_bad:
-            warnings.append(f"{p}: {lines_bad} of {lines_total} rows dropped (no valid time or heading)")
+            warnings.append(f"{p}: {lines_bad} of {lines_total} rows dropped (malformed, or no valid time or heading)")
     frame, more = normalize(raw, p, vessel)
     warnings.extend(more)
     dt = np.diff(frame["t"].to_numpy())

@@ -203,35 +203,85 @@ def _ddmm_to_deg(v: np.ndarray, hemi: np.ndarray, neg_letter: int) -> np.ndarray
 
 
 def _iso_seconds(buf: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Parse ISO-8601 UTC timestamps ``buf[a:b]`` to seconds since 1970 (NaN when invalid)."""
+    """Parse ISO-8601 UTC timestamps ``buf[a:b]`` to seconds since 1970 (NaN when invalid).
+
+    Accepted, checked byte by byte (vectorised): ``YYYY-MM-DD`` ``T`` or blank
+    ``HH:MM:SS``, an optional fraction ``.f`` (1 to 9 digits; microseconds kept,
+    as ``datetime64[us]``), then nothing, ``Z`` or an offset ``±HH:MM`` /
+    ``±HHMM`` / ``±HH``. Anything else (other bytes, other shapes, day 31 of
+    a 30-day month, hour 24) gives NaN. No string conversion is involved: the
+    numpy string-to-datetime path crashes on some non-ASCII input.
+    """
     n = a.size
     out = np.full(n, np.nan)
     if n == 0:
         return out
-    length = b - a
-    # A trailing "Z" means UTC; drop it (numpy parses naive ISO strings as UTC).
-    z = _byte_at(buf, b - 1) == ord("Z")
-    length = length - z
-    width = int(min(max(int(length.max()), 1), 40))
-    cols = np.arange(width)
-    inside = cols[None, :] < length[:, None]
-    m = np.where(inside, buf[np.clip(a[:, None] + cols, 0, buf.size - 1)], 0).astype(np.uint8)
-    strings = np.ascontiguousarray(m).view(f"S{width}").ravel()
-    try:
-        dt = strings.astype("datetime64[us]")
-        out = dt.astype(np.int64) / 1e6
-        out[np.isnat(dt)] = np.nan
-        out[length < 10] = np.nan
+    length = (b - a).astype(np.int64)
+    width = 40
+    cand = (length >= 19) & (length <= width)
+    if not cand.any():
         return out
-    except ValueError:
-        pass
-    import pandas as pd  # slow path: offsets such as +01:00, or garbage in some rows
+    rows = np.flatnonzero(cand)
+    length = length[rows]
+    m = _right_aligned(buf, a[rows] + width, width)  # rows buf[a : a + width] (a new matrix)
+    cols = np.arange(width)
+    m[cols[None, :] >= length[:, None]] = 0
+    d = m.astype(np.int16) - 48
+    isd = (d >= 0) & (d <= 9)
 
-    text = pd.Series([s.decode("ascii", "replace") for s in strings])
-    ts = pd.to_datetime(text + np.where(z, "Z", ""), utc=True, errors="coerce", format="ISO8601")
-    ns = ts.astype("int64").to_numpy(dtype=np.float64) / 1e9
-    ns[ts.isna().to_numpy()] = np.nan
-    return ns
+    def num(c0: int, c1: int) -> np.ndarray:
+        v = np.zeros(rows.size, dtype=np.int64)
+        for c in range(c0, c1):
+            v = v * 10 + d[:, c]
+        return v
+
+    good = isd[:, [0, 1, 2, 3, 5, 6, 8, 9, 11, 12, 14, 15, 17, 18]].all(axis=1)
+    good &= (m[:, 4] == 45) & (m[:, 7] == 45) & ((m[:, 10] == 84) | (m[:, 10] == 32))
+    good &= (m[:, 13] == 58) & (m[:, 16] == 58)
+    year, month, day = num(0, 4), num(5, 7), num(8, 10)
+    hh, mi, ss = num(11, 13), num(14, 16), num(17, 19)
+    leap = (year % 4 == 0) & ((year % 100 != 0) | (year % 400 == 0))
+    mdays = np.array([31, 28, 31, 30, 31, 30, 31, 31, 30, 31, 30, 31])[np.clip(month - 1, 0, 11)]
+    mdays = mdays + ((month == 2) & leap)
+    good &= (month >= 1) & (month <= 12) & (day >= 1) & (day <= mdays)
+    good &= (hh < 24) & (mi < 60) & (ss < 60)
+    # fraction: "." then the run of digits from column 20
+    dot = m[:, 19] == 46
+    run = np.cumprod(isd[:, 20:30], axis=1).sum(axis=1)  # leading digits after the dot
+    nfrac = np.where(dot, run, 0)
+    good &= ~dot | (nfrac >= 1)
+    us = np.zeros(rows.size, dtype=np.int64)
+    for k in range(6):
+        dk = np.where(nfrac > k, d[:, 20 + k], 0)
+        us = us * 10 + dk
+    tail = np.where(dot, 20 + nfrac, 19)  # first column after the seconds / fraction
+    rest = length - tail
+    r = np.arange(rows.size)
+
+    def at(off: int) -> np.ndarray:
+        return m[r, np.clip(tail + off, 0, width - 1)]
+
+    def dig2(off: int) -> tuple[np.ndarray, np.ndarray]:
+        c = np.clip(tail + off, 0, width - 2)
+        return isd[r, c] & isd[r, c + 1], d[r, c] * 10 + d[r, c + 1]
+
+    sign_b = at(0)
+    is_off = (sign_b == 43) | (sign_b == 45)
+    h_ok, oh = dig2(1)
+    m_ok_colon, om_colon = dig2(4)
+    m_ok_plain, om_plain = dig2(3)
+    off_hh = is_off & h_ok & (rest == 3)
+    off_colon = is_off & h_ok & (rest == 6) & (at(3) == 58) & m_ok_colon
+    off_plain = is_off & h_ok & (rest == 5) & m_ok_plain
+    off_min = np.where(off_colon, om_colon, np.where(off_plain, om_plain, 0))
+    off_s = (oh * 3600 + off_min * 60) * np.where(sign_b == 45, -1, 1)
+    good &= (rest == 0) | ((rest == 1) & (sign_b == 90)) | off_hh | off_colon | off_plain
+    good &= ~(off_colon | off_plain) | (off_min < 60)
+    days = _days_from_civil(year, month, day)
+    total_us = (days * 86400 + hh * 3600 + mi * 60 + ss - np.where(is_off, off_s, 0)) * 1_000_000 + us
+    vals = total_us / 1e6
+    out[rows[good]] = vals[good]
+    return out
 
 
 class _PrefixXor:

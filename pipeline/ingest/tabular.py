@@ -6,6 +6,7 @@ Both are read with pandas' C parser into :class:`~pipeline.ingest.normalize.RawS
 
 from __future__ import annotations
 
+import csv
 import io
 from dataclasses import dataclass
 
@@ -23,7 +24,7 @@ class TabularRead:
 
     raw: RawSignals
     lines_total: int  # data rows (non-blank lines after the header)
-    lines_bad: int  # rows dropped: unparseable numbers or time
+    lines_bad: int  # rows dropped: malformed (field count), unparseable time or heading
     warnings: list[str]
 
 
@@ -53,29 +54,74 @@ def _numeric(s: pd.Series) -> np.ndarray:
     return pd.to_numeric(s, errors="coerce").to_numpy(dtype=np.float64)
 
 
+def _read_rows(table_text: str, path: str, sep: str | None, n_fields: int, first_line: int,
+               warnings: list[str]) -> tuple[pd.DataFrame, int, int]:
+    """The data rows of ``table_text`` as a frame of strings with columns ``0..n_fields-1``.
+
+    Rows with another number of fields, or with a stray CR or NUL, are malformed:
+    dropped, counted and named in a warning (``first_line`` is the file line
+    number of the first line of ``table_text``), so that pandas' tokenizer only
+    ever sees rectangular, unquoted rows. Blank lines are skipped. Returns
+    (frame, data rows, malformed rows).
+    """
+    lines = table_text.replace("\r\n", "\n").split("\n")
+    if sep is None:  # runs of blanks/tabs; rebuilt with one blank so pandas splits exactly the same
+        lines = [" ".join([p for p in ln.replace("\t", " ").split(" ") if p]) for ln in lines]
+        counts = [ln.count(" ") + 1 for ln in lines]
+    else:
+        counts = [ln.count(sep) + 1 for ln in lines]
+    keep, blank, bad_at = [], 0, []
+    for i, (ln, c) in enumerate(zip(lines, counts)):
+        if not ln.strip():
+            blank += 1
+        elif c == n_fields and "\r" not in ln and "\x00" not in ln:
+            keep.append(ln)
+        else:
+            bad_at.append(first_line + i)
+    n_rows = len(lines) - blank
+    if bad_at:
+        warnings.append(f"{path}: {len(bad_at)} malformed rows dropped (not {n_fields} fields; first "
+                        f"at line {bad_at[0]})")
+    if not keep:
+        return pd.DataFrame(columns=range(n_fields)), n_rows, len(bad_at)
+    try:
+        df = pd.read_csv(io.StringIO("\n".join(keep)), sep=" " if sep is None else sep, header=None,
+                         names=list(range(n_fields)), dtype=str, keep_default_na=False,
+                         skip_blank_lines=False, quoting=csv.QUOTE_NONE, index_col=False, engine="c")
+    except (pd.errors.ParserError, ValueError) as exc:  # not expected after the checks above
+        raise TrialDataError(f"malformed table near line {first_line}: {exc}", path=path,
+                             reason="too_few_valid_lines") from None
+    if len(df) != len(keep):
+        raise TrialDataError(f"malformed table: {len(keep)} rows read as {len(df)}", path=path,
+                             reason="too_few_valid_lines")
+    return df, n_rows, len(bad_at)
+
+
 def read_canonical_csv(data: bytes, path: str) -> TabularRead:
     """Read the canonical CSV: ``timestamp`` (ISO-8601 UTC) or ``t_s`` [s], ``heading_deg``,
     ``rudder_deg``, ``rot_deg_min`` or ``yaw_rate_deg_s``, ``sog_kn`` (more in
     :data:`~pipeline.ingest.formats.CANONICAL_CSV_COLUMNS`)."""
     warnings: list[str] = []
     text = _text(data, "utf-8-sig", path)
-    first = text.split("\n", 1)[0].strip()
-    names = [c.strip() for c in first.split(",")]
+    first, _, table_text = text.partition("\n")
+    first = first.strip()
+    names = [c.strip().strip('"') for c in first.split(",")]
     if "heading_deg" not in names and "rudder_deg" not in names:
         raise TrialDataError(f"not a canonical CSV: header {first[:80]!r} (expected "
                              "timestamp,heading_deg,rudder_deg,rot_deg_min,sog_kn; other exports "
                              "need `format = \"NAME\"` in the sidecar)", path=path, field="header",
                              reason="unsupported_type")
-    text = _drop_truncated(text, path, warnings, len(names), ",")
-    df = pd.read_csv(io.StringIO(text), dtype=str, skip_blank_lines=True, keep_default_na=False)
-    df.columns = [c.strip() for c in df.columns]
-    n = len(df)
-    if "timestamp" in df.columns:
-        ts = pd.to_datetime(df["timestamp"].str.strip(), utc=True, errors="coerce", format="ISO8601")
+    table_text = _drop_truncated(table_text, path, warnings, len(names), ",")
+    df, n, n_malformed = _read_rows(table_text, path, ",", len(names), 2, warnings)
+    pos = {}
+    for i, c in enumerate(names):
+        pos.setdefault(c, i)  # a repeated name: the first column
+    if "timestamp" in pos:
+        ts = pd.to_datetime(df[pos["timestamp"]].str.strip(), utc=True, errors="coerce", format="ISO8601")
         t = _ts_seconds(ts)
         tfield = "timestamp"
-    elif "t_s" in df.columns:
-        t = _numeric(df["t_s"])
+    elif "t_s" in pos:
+        t = _numeric(df[pos["t_s"]])
         tfield = "t_s"
     else:
         raise TrialDataError("no time column (`timestamp` or `t_s`)", path=path, field="timestamp",
@@ -84,8 +130,8 @@ def read_canonical_csv(data: bytes, path: str) -> TabularRead:
     fields = {"time": tfield}
     yaw_unit = "deg/s"
     for col, (target, unit) in CANONICAL_CSV_COLUMNS.items():
-        if col in df.columns and target not in sig:
-            sig[target] = _numeric(df[col]) * UNITS[unit][1]
+        if col in pos and target not in sig:
+            sig[target] = _numeric(df[pos[col]]) * UNITS[unit][1]
             fields[target] = col
             if target == "yaw_rate":
                 yaw_unit = unit
@@ -94,7 +140,7 @@ def read_canonical_csv(data: bytes, path: str) -> TabularRead:
         bad |= ~np.isfinite(sig["heading"])
     raw = _raw(t, sig, fields, heading_wrapped=True, rudder_sign=1.0, yaw_unit=yaw_unit,
                sign_hint="negate the rudder_deg column of the export")
-    return TabularRead(raw=raw, lines_total=n, lines_bad=int(bad.sum()), warnings=warnings)
+    return TabularRead(raw=raw, lines_total=n, lines_bad=int(bad.sum()) + n_malformed, warnings=warnings)
 
 
 def _ts_seconds(ts: pd.Series) -> np.ndarray:
@@ -144,15 +190,8 @@ def read_with_format(data: bytes, path: str, spec: FormatSpec, date: str | None 
         first_data = next((ln for ln in table_text.split("\n", 50) if ln.strip()), "")
         n_fields = len(first_data.split() if sep is None else first_data.split(sep))
     table_text = _drop_truncated(table_text, path, warnings, n_fields, sep)
-    try:
-        df = pd.read_csv(io.StringIO(table_text), sep=r"\s+" if sep is None else sep, header=None,
-                         dtype=str, skip_blank_lines=True, keep_default_na=False, engine="c")
-    except pd.errors.ParserError as exc:
-        raise TrialDataError(f"cannot be read with format '{spec.name}': {exc}", path=path,
-                             field="format", reason="bad_format_file") from None
-    except pd.errors.EmptyDataError:
-        df = pd.DataFrame()
-    n = len(df)
+    first_line = spec.skip_lines + (2 if spec.header else 1)
+    df, n, n_malformed = _read_rows(table_text, path, sep, max(n_fields, 1), first_line, warnings)
 
     def column(target_label: str, name: str | None, position: int | None) -> pd.Series:
         if name is not None:
@@ -195,7 +234,7 @@ def read_with_format(data: bytes, path: str, spec: FormatSpec, date: str | None 
     raw = _raw(t, sig, fields, heading_wrapped=spec.columns["heading"].wrapped, rudder_sign=1.0,
                yaw_unit=spec.columns["yaw_rate"].unit if "yaw_rate" in spec.columns else "deg/s",
                sign_hint=f"flip `sign` of [columns.rudder] in {spec.path or spec.name + '.toml'}")
-    return TabularRead(raw=raw, lines_total=n, lines_bad=int(bad.sum()), warnings=warnings)
+    return TabularRead(raw=raw, lines_total=n, lines_bad=int(bad.sum()) + n_malformed, warnings=warnings)
 
 
 def _epoch(epoch: str, date: str | None, path: str, warnings: list[str], fmt: str) -> float:
