@@ -205,7 +205,7 @@ def test_every_named_query_runs(name, sample_run):
 def test_compare_hull_forms(sample_run):
     df = queries.run_query("compare_hull_forms", sample_run[0])
     assert list(df.grouping) == ["hull_form"] * 3 + ["cb_band"] * 3
-    assert list(df.group_name[df.grouping == "cb_band"]) == ["<0.65", "0.65-0.75", "0.75-0.85"]
+    assert list(df["group"][df.grouping == "cb_band"]) == ["<0.65", "0.65-0.75", "0.75-0.85"]
 
 
 def test_imo_failures(sample_run, con):
