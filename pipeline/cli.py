@@ -29,7 +29,9 @@ def _fatal(msg: str) -> None:
 def _console():
     from rich.console import Console
 
-    return Console(width=max(100, Console().width))
+    probe = Console()
+    # a terminal keeps its width; a pipe or log file gets room for the wide tables
+    return Console(width=probe.width if probe.is_terminal else 170)
 
 
 @app.command()

@@ -17,12 +17,15 @@ def _fmt(v, nd=3):
     return str(v)
 
 
+WRAP = ("estimated_inputs", "reason", "narrative", "notes", "warnings", "explanation", "parameters")
+
+
 def print_frame(console, df: pd.DataFrame, title: str | None = None, nd: int = 3) -> None:
     from rich.table import Table
 
     table = Table(title=title, show_lines=False)
     for c in df.columns:
-        table.add_column(str(c), overflow="fold")
+        table.add_column(str(c), no_wrap=str(c) not in WRAP, overflow="fold")
     for row in df.itertuples(index=False):
         table.add_row(*(_fmt(v, nd) for v in row))
     console.print(table)
@@ -53,16 +56,21 @@ def print_run(console, summary) -> None:
         print_frame(console, v, title="Vessels")
     kt = frames["kt"]
     if not kt.empty:
-        wide = kt.pivot_table(index=["vessel_id", "trial_id", "d", "first_side", "imo_pass"],
-                              columns="method", values=["K", "T", "K_prime", "T_prime", "delta_r"],
-                              aggfunc="first", dropna=False)
-        wide.columns = [f"{a}[{b[:2]}]" if False else f"{a}:{_short(b)}" for a, b in wide.columns]
-        keep = [c for c in wide.columns if c.split(":")[0] in ("K", "T", "K_prime", "T_prime", "delta_r")]
-        wide = wide[sorted(keep, key=lambda c: (["K", "T", "K_prime", "T_prime", "delta_r"].index(c.split(":")[0]), c))]
-        wide = wide.reset_index()
-        wide["imo_pass"] = wide["imo_pass"].map({True: "pass", False: "FAIL"}).fillna("-")
-        print_frame(console, wide, title="K [1/s], T [s], K', T', δr [deg] per zigzag (jq = Journée quick, "
-                                        "em = exact match, oe = output error); IMO verdict")
+        rows = []
+        for (vid, tid), g in kt.groupby(["vessel_id", "trial_id"], sort=True):
+            first = g.iloc[0]
+            d = first["d"]
+            zz = f"{d:g}/{d:g} {first['first_side'] or ''}".strip() if pd.notna(d) else "-"
+            imo = {True: "pass", False: "FAIL"}.get(first["imo_pass"], "-") if pd.notna(first["imo_pass"]) else "-"
+            for i, r in enumerate(g.sort_values("method", key=lambda m: m.map(METHOD_ORDER)).itertuples()):
+                ok = r.status == "ok"
+                rows.append({"vessel": vid if i == 0 else "", "trial": tid if i == 0 else "",
+                             "zigzag": zz if i == 0 else "", "method": r.method,
+                             "K [1/s]": f"{r.K:.4g}" if ok else "-", "T [s]": f"{r.T:.4g}" if ok else "-",
+                             "K'": f"{r.K_prime:.3f}" if ok else "-", "T'": f"{r.T_prime:.3f}" if ok else "-",
+                             "δr [°]": f"{r.delta_r:+.2f}" if ok and pd.notna(r.delta_r) else "-",
+                             "status": r.status, "IMO": imo if i == 0 else ""})
+        print_frame(console, pd.DataFrame(rows), title="Nomoto K, T per zigzag trial by method; IMO verdict")
     lam = frames["lambda"]
     if not lam.empty:
         print_frame(console, lam[["vessel_id", "constraint", "lambda1", "lambda2", "lambda3", "estimated_inputs"]],
@@ -80,8 +88,7 @@ def print_run(console, summary) -> None:
         console.print(f"warning: {w}")
 
 
-def _short(method: str) -> str:
-    return {"journee_quick": "jq", "exact_match": "em", "output_error": "oe"}.get(method, method)
+METHOD_ORDER = {"journee_quick": 0, "exact_match": 1, "output_error": 2}
 
 
 def print_gaps(console, summary) -> None:

@@ -1,0 +1,89 @@
+"""The command line as a user meets it: exit codes, the printed summary, query, show."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from archive_helpers import small_archive
+from pipeline.cli import app
+from pipeline.lock import RunLock
+
+runner = CliRunner()
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    root = tmp_path_factory.mktemp("tiny")
+    small_archive(root, n_vessels=1, seed=5, course_keeping=False)
+    (root / "ship0" / "broken.nmea").write_bytes(b"")
+    return root
+
+
+def test_missing_archive_is_fatal_with_a_clear_message(tmp_path):
+    res = runner.invoke(app, ["run", str(tmp_path / "nope"), "--out", str(tmp_path / "o"), "--no-progress"])
+    assert res.exit_code == 1
+    assert "nope" in res.stderr and "does not exist" in res.stderr
+    assert "Traceback" not in res.stderr + res.stdout
+
+
+def test_run_prints_the_summary_and_strict_exits_3(tiny, tmp_path):
+    out = tmp_path / "o"
+    args = ["run", str(tiny), "--out", str(out), "--no-progress", "--executor", "serial", "--no-gaps"]
+    res = runner.invoke(app, args)
+    assert res.exit_code == 0, res.stderr
+    text = res.stdout
+    assert "6 files: 2 ingested, 1 rejected" in text
+    assert "ship0_zz10_s" in text and "ship0_zz20_p" in text  # per-trial K/T table
+    assert "Rejected files" in text and "empty_file" in text
+    assert "Hasegawa weighting factors" in text
+    summary = json.loads((out / "run_summary.json").read_text())
+    assert summary["rejected"] == 1
+    res = runner.invoke(app, args + ["--strict"])  # nothing changed, but the reject is still on record
+    assert res.exit_code in (0, 3)
+    shutil.rmtree(out)
+    res = runner.invoke(app, args + ["--strict"])
+    assert res.exit_code == 3
+
+
+def test_a_locked_output_folder_is_fatal(tiny, tmp_path):
+    out = tmp_path / "o"
+    with RunLock(out):
+        res = runner.invoke(app, ["run", str(tiny), "--out", str(out), "--no-progress"])
+    assert res.exit_code == 1
+    assert "another seatrial run" in res.stderr
+
+
+def test_bad_option_values_are_usage_errors(tiny, tmp_path):
+    res = runner.invoke(app, ["run", str(tiny), "--out", str(tmp_path), "--traces", "some"])
+    assert res.exit_code == 2
+
+
+def test_query_list_and_show(sample_run):
+    out, _ = sample_run
+    res = runner.invoke(app, ["query", "--list"])
+    assert res.exit_code == 0
+    names = [ln.split()[0] for ln in res.stdout.splitlines() if ln.strip()]
+    assert "compare_criterion" in names
+    for name in names:  # every named query runs on the sample database
+        r = runner.invoke(app, ["query", name, "--out", str(out), "--format", "json"])
+        assert r.exit_code == 0, (name, r.stderr)
+        json.loads(r.stdout)
+    r = runner.invoke(app, ["query", "no_such_query", "--out", str(out)])
+    assert r.exit_code == 1 and "no named query" in r.stderr
+    import duckdb
+
+    con = duckdb.connect(str(out / "fleet.duckdb"), read_only=True)
+    tid = con.execute("SELECT trial_id FROM trials WHERE trace_path IS NOT NULL LIMIT 1").fetchone()[0]
+    untraced = con.execute("SELECT trial_id FROM trials WHERE trace_path IS NULL LIMIT 1").fetchone()
+    con.close()
+    r = runner.invoke(app, ["show", tid, "--out", str(out), "--print"])
+    assert r.exit_code == 0 and Path(r.stdout.strip()).is_file()
+    assert r.stdout.strip().endswith(f"{tid}.rrd")
+    if untraced:
+        r = runner.invoke(app, ["show", untraced[0], "--out", str(out), "--print"])
+        assert r.exit_code == 1 and "--traces all" in r.stderr
