@@ -192,22 +192,24 @@ def output_error_fit(t, rudder_deg, heading_deg, T_start=None, T_bounds=(0.5, 30
         return float(r @ r)
 
     lo, hi = math.log(T_bounds[0]), math.log(T_bounds[1])
-    if T_start is not None and T_bounds[0] < T_start < T_bounds[1]:
-        grid = np.log(T_start) + np.linspace(-1.2, 1.2, 9)
-    else:
+    vals = []
+
+    def scan():
         grid = np.linspace(lo, hi, 25)
-    vals = [prof(g) for g in grid]
-    j = int(np.argmin(vals))
-    if j in (0, len(grid) - 1) and T_start is not None:  # widen to the full range
-        grid = np.linspace(lo, hi, 25)
-        vals = [prof(g) for g in grid]
-        j = int(np.argmin(vals))
-    a, b = grid[max(j - 1, 0)], grid[min(j + 1, len(grid) - 1)]
-    ms = minimize_scalar(prof, bounds=(a, b), method="bounded", options={"xatol": 1e-4})
-    T0 = math.exp(ms.x)
-    _, coef = _profile(tau, rudder_deg, heading_deg, T0)
-    K0, Kdr0, r00, psi00 = coef
-    p0 = np.array([K0, T0, Kdr0 / K0 if K0 != 0 else 0.0, r00, psi00])
+        vals.extend(prof(g) for g in grid)
+        j = int(np.argmin(vals[-25:]))
+        a, b = grid[max(j - 1, 0)], grid[min(j + 1, len(grid) - 1)]
+        return math.exp(minimize_scalar(prof, bounds=(a, b), method="bounded",
+                                        options={"xatol": 1e-3}).x)
+
+    def start(T0):
+        _, coef = _profile(tau, rudder_deg, heading_deg, T0)
+        K0, Kdr0, r00, psi00 = coef
+        return np.array([K0, T0, Kdr0 / K0 if K0 != 0 else 0.0, r00, psi00])
+
+    # a good T_start (from exact_match) goes straight to the polish; else the profile scan
+    use_start = T_start is not None and T_bounds[0] < T_start < T_bounds[1]
+    p0 = start(T_start if use_start else scan())
 
     def model(p):
         K, T, dr, r0, ps0 = p
@@ -230,8 +232,11 @@ def output_error_fit(t, rudder_deg, heading_deg, T_start=None, T_bounds=(0.5, 30
         return np.column_stack([a0 - dr * a1, K * da0 - K * dr * da1 + r0 * da2, -K * a1, a2,
                                 np.ones_like(tau)])
 
-    res = least_squares(fun, p0, jac=jac, method="lm", xtol=1e-12, ftol=1e-12, max_nfev=100,
+    res = least_squares(fun, p0, jac=jac, method="lm", xtol=1e-10, ftol=1e-12, max_nfev=100,
                         x_scale="jac")
+    if use_start and not (res.success and res.x[0] > 0 and res.x[1] > 0):  # fall back to the scan
+        res = least_squares(fun, start(scan()), jac=jac, method="lm", xtol=1e-10, ftol=1e-12,
+                            max_nfev=100, x_scale="jac")
     K, T, dr, r0, ps0 = res.x
     J = res.jac
     dof = max(n - 5, 1)
