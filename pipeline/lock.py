@@ -43,7 +43,7 @@ class RunLock:
                 holder = self._read()
                 same_host = holder.get("host") == socket.gethostname()
                 pid = int(holder.get("pid", -1) or -1)
-                if holder and same_host and pid > 0 and _alive(pid) and pid != os.getpid():
+                if holder and same_host and pid > 0 and _alive(pid):
                     raise RunLockedError(
                         f"{self.path.parent}: another seatrial run (pid {pid}, started "
                         f"{time.strftime('%Y-%m-%d %H:%M:%S', time.localtime(holder.get('started', 0)))}) "
