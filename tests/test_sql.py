@@ -58,6 +58,9 @@ def broken_copy(sample_db, tmp_path):
     """A writable copy of the sample database (the session one stays untouched)."""
     path = tmp_path / "fleet.duckdb"
     shutil.copy(sample_db, path)
+    wal = sample_db.with_name(sample_db.name + ".wal")
+    if wal.exists():  # an unflushed write-ahead log belongs to the copy too
+        shutil.copy(wal, path.with_name(path.name + ".wal"))
     c = duckdb.connect(str(path))
     yield c
     c.close()
@@ -125,6 +128,18 @@ def test_vessel_summary_one_row_per_vessel(con):
         assert row.K_output_error * row.lpp_m / row.speed_mps == pytest.approx(row.K_prime_output_error, rel=1e-3)
         assert row.lambda1 in (50.0, 150.0)  # Hasegawa (1980): 50 for constant speed
         assert row.J_optimal_autopilot <= row.J_given_autopilot + 1e-12  # optimal is optimal
+
+
+def test_views_keep_a_vessel_without_trials(broken_copy):
+    c = broken_copy
+    c.execute("INSERT INTO vessels SELECT * REPLACE ('bulker-x' AS vessel_id, 'bulker' AS hull_form, "
+              "0.9 AS block_coefficient) FROM vessels WHERE vessel_id = 'tanker-c'")
+    vs = _df(c, "SELECT * FROM vessel_summary WHERE vessel_id = 'bulker-x'")
+    assert len(vs) == 1 and vs.n_trials[0] == 0 and vs.imo_failed[0] == 0 and vs.K_prime_output_error.isna().all()
+    hf = _df(c, "SELECT * FROM hull_form_comparison WHERE group_name IN ('bulker', '>=0.85')")
+    assert sorted(hf.grouping) == ["cb_band", "hull_form"]
+    assert (hf.n_vessels == 1).all() and (hf.n_zigzags == 0).all()
+    assert all(r.n_rows == 0 for r in checks.run_checks(c))  # a vessel without trials is healthy
 
 
 def test_vessel_summary_imo_counts_match_characteristics(con):
