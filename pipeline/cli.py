@@ -31,7 +31,7 @@ def _console():
 
     probe = Console()
     # a terminal keeps its width; a pipe or log file gets room for the wide tables
-    return Console(width=probe.width if probe.is_terminal else 170)
+    return Console(width=probe.width if probe.is_terminal else 200)
 
 
 @app.command()

@@ -19,6 +19,8 @@ def list_queries() -> list[tuple[str, str]]:
     for f in sorted(QUERIES_DIR.glob("*.sql")):
         first = next((ln for ln in f.read_text().splitlines() if ln.strip()), "")
         desc = first[2:].strip() if first.startswith("--") else ""
+        if desc.lower().startswith("description:"):
+            desc = desc[len("description:"):].strip()
         out.append((f.stem, desc))
     return out
 

@@ -25,7 +25,8 @@ def print_frame(console, df: pd.DataFrame, title: str | None = None, nd: int = 3
 
     table = Table(title=title, show_lines=False)
     for c in df.columns:
-        table.add_column(str(c), no_wrap=str(c) not in WRAP, overflow="fold")
+        wrap = str(c) in WRAP
+        table.add_column(str(c), no_wrap=not wrap, overflow="fold", min_width=None if wrap else len(str(c)))
     for row in df.itertuples(index=False):
         table.add_row(*(_fmt(v, nd) for v in row))
     console.print(table)
