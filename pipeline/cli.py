@@ -140,6 +140,32 @@ def query(name: Optional[str] = typer.Argument(None, help="Named query (see --li
 
 
 @app.command()
+def check(out: Path = OUT_OPT):
+    """Run the data checks of sql/checks/ (each must return zero rows); exit 1 if any fails."""
+    from pipeline import checks, db, render
+
+    path = out / "fleet.duckdb"
+    if not path.exists():
+        _fatal(f"{path}: no database here; run `seatrial run ARCHIVE --out {out}` first")
+    try:
+        con = db.connect(path, read_only=True)
+    except SeatrialError as exc:
+        _fatal(str(exc))
+    try:
+        results = checks.run_checks(con)
+    finally:
+        con.close()
+    import pandas as pd
+
+    render.print_frame(_console(), pd.DataFrame([{"check": r.name, "rows": r.n_rows,
+                                                   "result": "ok" if r.passed else "FAILED",
+                                                   "notes": r.description} for r in results]),
+                       title="Data checks (each must return zero rows)")
+    if any(not r.passed for r in results):
+        raise typer.Exit(1)
+
+
+@app.command()
 def show(trial_id: str = typer.Argument(..., help="Trial id (file stem)."),
          out: Path = OUT_OPT,
          print_only: bool = typer.Option(False, "--print", help="Print the .rrd path only.")):

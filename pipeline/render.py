@@ -21,14 +21,16 @@ WRAP = ("estimated_inputs", "reason", "narrative", "notes", "warnings", "explana
 
 
 def print_frame(console, df: pd.DataFrame, title: str | None = None, nd: int = 3) -> None:
+    from rich.markup import escape
     from rich.table import Table
 
-    table = Table(title=title, show_lines=False)
+    # units such as "[s]" or "[deg]" must not be read as rich markup
+    table = Table(title=escape(title) if title else None, show_lines=False)
     for c in df.columns:
         wrap = str(c) in WRAP
-        table.add_column(str(c), no_wrap=not wrap, overflow="fold", min_width=None if wrap else len(str(c)))
+        table.add_column(escape(str(c)), no_wrap=not wrap, overflow="fold", min_width=None if wrap else len(str(c)))
     for row in df.itertuples(index=False):
-        table.add_row(*(_fmt(v, nd) for v in row))
+        table.add_row(*(escape(_fmt(v, nd)) for v in row))
     console.print(table)
 
 
@@ -43,8 +45,8 @@ def print_run(console, summary) -> None:
     λ and J, model gaps, rejects with reasons."""
     from pipeline import db, reporting
 
-    console.print(f"[bold]seatrial run[/bold] {summary.archive} -> {summary.out}")
-    console.print(one_line(summary))
+    console.print(f"seatrial run {summary.archive} -> {summary.out}", markup=False)
+    console.print(one_line(summary), markup=False)
     if summary.stale_lock_recovered:
         console.print("note: recovered a stale lock left by a killed run")
     con = db.connect(f"{summary.out}/fleet.duckdb", read_only=True)
@@ -81,12 +83,17 @@ def print_run(console, summary) -> None:
         print_frame(console, crit, title="Predicted J [%] per vessel: given and J-optimal autopilot")
     for vid, text in sorted(summary.narratives.items()):
         if text:
-            console.print(f"[bold]Model gaps, {vid}[/bold]\n{text}")
+            console.print(f"[bold]Model gaps, {vid}[/bold]")
+            console.print(text, markup=False)
     rej = frames["rejects"]
     if not rej.empty:
         print_frame(console, rej, title=f"Rejected files ({len(rej)})")
     for w in summary.warnings[:20]:
-        console.print(f"warning: {w}")
+        console.print(f"warning: {w}", markup=False)
+    if len(summary.warnings) > 20:
+        console.print(f"... and {len(summary.warnings) - 20} more warnings (run_summary.json)")
+    for name, n, desc in summary.failed_checks:
+        console.print(f"data check failed: {name} ({n} rows): {desc}", markup=False)
 
 
 METHOD_ORDER = {"journee_quick": 0, "exact_match": 1, "output_error": 2}
@@ -94,6 +101,7 @@ METHOD_ORDER = {"journee_quick": 0, "exact_match": 1, "output_error": 2}
 
 def print_gaps(console, summary) -> None:
     for vid, text in sorted(summary.narratives.items()):
-        console.print(f"[bold]Model gaps, {vid}[/bold]\n{text or '(no zigzag trials)'}")
+        console.print(f"[bold]Model gaps, {vid}[/bold]")
+        console.print(text or "(no zigzag trials)", markup=False)
     for w in summary.warnings:
-        console.print(f"warning: {w}")
+        console.print(f"warning: {w}", markup=False)

@@ -60,6 +60,7 @@ class RunSummary:
     timings: dict[str, float] = field(default_factory=dict)
     vessels_analysed: list[str] = field(default_factory=list)
     stale_lock_recovered: bool = False
+    failed_checks: list[tuple[str, int, str]] = field(default_factory=list)  # (check, rows, description)
 
     def to_json(self) -> dict:
         d = dict(self.__dict__)
@@ -260,6 +261,9 @@ def run(opts: RunOptions) -> RunSummary:
         con = db.open_database(out / DB_NAME)
         try:
             _run_locked(con, entries, archive, out, opts, summary)
+            from pipeline.checks import run_checks
+
+            summary.failed_checks = [(c.name, c.n_rows, c.description) for c in run_checks(con) if not c.passed]
         finally:
             con.close()
     summary.timings["total"] = time.perf_counter() - t_start

@@ -87,3 +87,11 @@ def test_query_list_and_show(sample_run):
     if untraced:
         r = runner.invoke(app, ["show", untraced[0], "--out", str(out), "--print"])
         assert r.exit_code == 1 and "--traces all" in r.stderr
+
+
+def test_check_command_and_units_survive_rendering(sample_run):
+    out, summary = sample_run
+    assert summary.failed_checks == []
+    res = runner.invoke(app, ["check", "--out", str(out)])
+    assert res.exit_code == 0, res.stdout
+    assert "T [s] > 0" in res.stdout  # "[s]" is a unit, not rich markup
