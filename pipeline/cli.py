@@ -100,15 +100,23 @@ def simulate(out: Path = typer.Argument(..., help="Folder to write a synthetic f
 
 
 @app.command()
-def charts(out: Path = typer.Option(Path("out/charts"), "--out", "-o", help="Folder for PNGs and tables.")):
+def charts(out: Path = typer.Option(Path("out/charts"), "--out", "-o", help="Folder for PNGs and tables."),
+           db_out: Optional[Path] = typer.Option(Path("out"), "--db-out",
+                                                 help="Output folder whose fleet.duckdb receives the "
+                                                      "journee_coefficients table ('' to skip).")):
     """Regenerate Journée's Figures 4–7 and the C1–C5 tables by simulation."""
+    from pipeline import runner
     from pipeline.charts import make_charts
 
     res = make_charts(out)
-    for k, v in (res.items() if isinstance(res, dict) else []):
-        if not hasattr(v, "shape"):
-            typer.echo(f"{k}: {v}")
-    typer.echo(f"charts written to {out}")
+    for p in res.get("figures", []) + res.get("tables", []):
+        typer.echo(f"wrote {p}")
+    if db_out and str(db_out):
+        try:
+            n = runner.write_table(db_out, "journee_coefficients", res["journee_coefficients"])
+        except SeatrialError as exc:
+            _fatal(str(exc))
+        typer.echo(f"journee_coefficients: {n} rows in {db_out / 'fleet.duckdb'}")
 
 
 @app.command()

@@ -427,3 +427,18 @@ def _vessel_from_row(r: dict) -> Vessel:
                   wake_fraction=r["wake_fraction"], thrust_deduction=r["thrust_deduction"],
                   rudder_sign=r["rudder_sign"], resistance=pick("resistance_", Resistance),
                   derivatives=pick("derivative_", Derivatives), autopilot=pick("autopilot_", Autopilot))
+
+
+def write_table(out: Path, table: str, frame) -> int:
+    """Replace the whole of a generic (not per-trial) table, under the run lock."""
+    out = Path(out)
+    with RunLock(out):
+        con = db.open_database(out / DB_NAME)
+        try:
+            con.execute("BEGIN TRANSACTION")
+            con.execute(f"DELETE FROM {table}")
+            n = db.replace_children(con, table, "vessel_id", [], frame.to_dict("records"))
+            con.execute("COMMIT")
+        finally:
+            con.close()
+    return n
