@@ -102,16 +102,23 @@ def best_lagged_correlation(t: np.ndarray, x: np.ndarray, y: np.ndarray,
     ys = ys - ys.mean()
     max_lag = int(min(max_lag_s, (t[-1] - t[0]) / 3) / dt)
     step = max(1, max_lag // 200)
-    best, best_lag = 0.0, 0.0
-    for lag in range(0, max_lag + 1, step):
-        a = xs[: xs.size - lag]
-        b = ys[lag:]
-        den = np.sqrt((a * a).sum() * (b * b).sum())
-        if den <= 0:
-            continue
-        c = float((a * b).sum() / den)
-        if abs(c) > abs(best):
-            best, best_lag = c, lag * dt
+    lags = np.arange(0, max_lag + 1, step)
+    m = xs.size
+    # sum_i xs[i] * ys[i + lag] for every lag at once (one FFT cross-correlation)
+    nfft = 1 << int(2 * m - 1).bit_length()
+    cross = np.fft.irfft(np.conj(np.fft.rfft(xs, nfft)) * np.fft.rfft(ys, nfft), nfft)[lags]
+    # sum of xs[: m - lag]**2 and of ys[lag:]**2 from cumulative sums
+    cx = np.concatenate(([0.0], np.cumsum(xs * xs)))
+    cy = np.concatenate(([0.0], np.cumsum(ys * ys)))
+    den = np.sqrt(cx[m - lags] * (cy[m] - cy[lags]))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        c = np.where(den > 0, cross / den, 0.0)
+    if not c.size:
+        return 0.0, 0.0
+    k = int(np.argmax(np.abs(c)))  # the first lag of the largest |corr|, as a scan would pick
+    best, best_lag = float(c[k]), float(lags[k] * dt)
+    if best == 0.0:
+        best_lag = 0.0
     return best, best_lag
 
 
@@ -273,24 +280,25 @@ def normalize(raw: RawSignals, path: str, vessel: Vessel, min_duration_s: float 
     speed = np.where(np.isfinite(stw), stw, sog)
 
     t_us = np.round(t * 1e6).astype(np.int64)  # whole microseconds: t is exact to 1 us
-    ts = pd.to_datetime(t_us, unit="us", utc=True)
-    frame = pd.DataFrame({
+    ts = pd.DatetimeIndex(t_us.view("datetime64[us]"), tz="UTC")  # datetime64[us, UTC], no copy
+
+    def col(v: np.ndarray | None) -> np.ndarray:  # own arrays: the frame shares no memory between columns
+        return np.full(n, np.nan) if v is None else np.ascontiguousarray(v, dtype=np.float64)
+
+    columns = {
         "t": (t_us - t_us[0]) / 1e6,
         "timestamp": ts,
-        "heading_deg": heading,
-        "rudder_deg": rudder,
-        "yaw_rate_deg_s": yaw,
+        "heading_deg": col(heading),
+        "rudder_deg": col(rudder),
+        "yaw_rate_deg_s": col(yaw),
         "yaw_rate_derived": derived,
-        "speed_mps": speed,
-        "sog_mps": sog,
-        "stw_mps": stw,
-        "cog_deg": sig["cog_deg"] if sig["cog_deg"] is not None else nan,
-        "lat_deg": sig["lat_deg"] if sig["lat_deg"] is not None else nan,
-        "lon_deg": sig["lon_deg"] if sig["lon_deg"] is not None else nan,
+        "speed_mps": col(speed),
+        "sog_mps": col(sig["sog_mps"]),
+        "stw_mps": col(sig["stw_mps"]),
+        "cog_deg": col(sig["cog_deg"]),
+        "lat_deg": col(sig["lat_deg"]),
+        "lon_deg": col(sig["lon_deg"]),
         "gap_before": gap,
-    })
-    frame["timestamp"] = frame["timestamp"].astype("datetime64[us, UTC]")
-    for c in frame.columns:
-        if c not in ("timestamp", "yaw_rate_derived", "gap_before"):
-            frame[c] = frame[c].astype(np.float64)
-    return frame[column_names()], warnings
+    }
+    frame = pd.DataFrame({c: columns[c] for c in column_names()}, copy=False)
+    return frame, warnings
