@@ -97,20 +97,11 @@ def test_check_command_and_units_survive_rendering(sample_run):
     assert "T [s] > 0" in res.stdout  # "[s]" is a unit, not rich markup
 
 
-def test_charts_command_writes_pngs_and_the_duckdb_table(tmp_path, monkeypatch):
+def test_charts_command_writes_pngs_and_the_duckdb_table(tmp_path):
     import duckdb
     import matplotlib.image as mpimg
+    import pandas as pd
 
-    import pipeline.charts as charts
-
-    real = charts.make_charts
-    res_holder = {}
-
-    def small(out_dir, **kw):  # the full grid is the same code, only longer
-        res_holder["res"] = real(out_dir, **kw)
-        return res_holder["res"]
-
-    monkeypatch.setattr(charts, "make_charts", small)
     res = runner.invoke(app, ["charts", "--out", str(tmp_path / "charts"), "--db-out", str(tmp_path / "o")])
     assert res.exit_code == 0, res.stderr
     pngs = sorted((tmp_path / "charts").glob("*.png"))
@@ -118,8 +109,9 @@ def test_charts_command_writes_pngs_and_the_duckdb_table(tmp_path, monkeypatch):
     for p in pngs:
         img = mpimg.imread(p)
         assert img.shape[0] > 200 and img.shape[1] > 200 and img.std() > 0.01  # a real picture
+    table = pd.read_parquet(tmp_path / "charts" / "journee_coefficients.parquet")
     con = duckdb.connect(str(tmp_path / "o" / "fleet.duckdb"), read_only=True)
     n, c1_small = con.execute("SELECT count(*), min(c1) FILTER (WHERE kt < 0.2) FROM journee_coefficients").fetchone()
     con.close()
-    assert n == len(res_holder["res"]["journee_coefficients"]) > 0
+    assert n == len(table) > 0
     assert abs(c1_small - 4.0) < 0.1  # Journée (1970) §6: C1 ≈ 4 + 0.25 K T -> 4 as K T -> 0
