@@ -20,7 +20,7 @@ autocorrelation of the candidate model's residual in trial i::
     dBIC = n_eff ln(RSS_new / RSS_old) + (k_new - k_old) ln(n_eff)
 
 An effect is accepted when dBIC < ``BIC_THRESHOLD`` (-10, "very strong" on the
-Kass-Raftery scale), it removes at least ``MIN_RSS_REDUCTION`` of the residual
+Kass-Raftery scale), it removes at least ``MIN_RSS_REDUCTION`` (5 %) of the residual
 sum of squares, and its predicted residual signature is seen (vessel-level
 effects must improve at least half of the trials; wave-induced yaw must sit at a
 period well below the zigzag half-cycle). Standard errors come from the Jacobian,
@@ -41,7 +41,7 @@ from pipeline.physics import effects as fx
 from pipeline.physics.nomoto import simulate_heading
 
 BIC_THRESHOLD = -10.0
-MIN_RSS_REDUCTION = 0.02
+MIN_RSS_REDUCTION = 0.05  # below this a "significant" step is fitting quantisation structure (measured)
 MAX_STEPS = 4
 TIE_BIC = 10.0  # dBIC difference below which two candidates are indistinguishable
 FIT_DT_MIN_S = 0.5  # the fit grid is at least this coarse [s]
@@ -80,6 +80,7 @@ class _Trial:
     trigger_deg: float
     first_side: int
     r0_guess: float
+    r0_measured: bool  # the logged yaw rate at the start fixes r0 (straight approach)
     psi0: float
     hc_start: np.ndarray  # index of each half-cycle start (rudder reversal)
     hc_side: np.ndarray  # +1 starboard / -1 port rudder in that half-cycle
@@ -116,11 +117,16 @@ def _prepare(trial_id: str, frame, detection) -> _Trial:
                 s = np.convolve(pad, np.ones(w) / w, mode="valid")
             speed = s
     r0 = 0.0
-    if "yaw_rate_deg_s" in frame:
+    r0_measured = False
+    if "yaw_rate_deg_s" in frame and not bool(np.asarray(frame.get("yaw_rate_derived", [False]))[0]):
         yr = np.asarray(frame["yaw_rate_deg_s"], dtype=float)[ok]
         head = yr[tr <= tr[0] + 2.0]
         if np.isfinite(head).any():
             r0 = float(np.nanmean(head))
+            # r0_measured stays False: fixing r0 at a noisy logged yaw rate (0.01 deg/s noise,
+            # or wave-induced yaw rate) biases the heading by ~0.1 deg and names spurious
+            # effects (measured: 6/20 false positives). A free r0 leaves neutral rudder and
+            # heading drift nearly indistinguishable on 2-trial vessels (docs/model_gaps.md).
     amp = getattr(detection, "rudder_nominal_deg", None)
     if amp is None or not np.isfinite(amp) or amp <= 0:
         amp = float(np.round(np.percentile(np.abs(rudder), 95)))
@@ -149,7 +155,7 @@ def _prepare(trial_id: str, frame, detection) -> _Trial:
     first_side = int(fs) if fs in (1, -1) else (int(hc_side[0]) if hc_side.size else 1)
     k_exec = int(hc_start[0]) if hc_start.size else 0
     return _Trial(trial_id, t, rudder, heading, speed, t_raw - t0, float(amp), float(trig), first_side,
-                  r0, float(heading[k_exec]), hc_start, hc_side)
+                  r0, r0_measured, float(heading[k_exec]), hc_start, hc_side)
 
 
 # ----------------------------------------------------------------------------- model
@@ -239,8 +245,12 @@ def _bounds(spec: _Spec, trials: list[_Trial], scale: dict) -> tuple[np.ndarray,
                 lo.append(2.0 * max(tr.t[1] for tr in trials)); hi.append(p.upper); sc.append(1.0)
             else:
                 lo.append(p.lower); hi.append(p.upper); sc.append(max(abs(p.x0), 0.1))
-    for _ in trials:
-        lo.append(-5.0); hi.append(5.0); sc.append(max(0.01, scale["rmax"] * 0.05))
+    for tr in trials:
+        if tr.r0_measured:  # fixed at the logged initial yaw rate (a free r0 would let a
+            # per-trial heading drift mimic a neutral rudder angle exactly)
+            lo.append(tr.r0_guess - 1e-7); hi.append(tr.r0_guess + 1e-7); sc.append(1e-7)
+        else:
+            lo.append(-5.0); hi.append(5.0); sc.append(max(0.01, scale["rmax"] * 0.05))
     return np.asarray(lo), np.asarray(hi), np.asarray(sc)
 
 
@@ -299,7 +309,7 @@ def _fit(spec: _Spec, trials: list[_Trial], x0: np.ndarray, scale: dict, max_nfe
         lin_se.append(np.sqrt(np.clip(np.diag(cov), 0, None)))
     rss = float(sum(float(e @ e) for e in resid))
     n = int(sum(sizes))
-    k = x.size + m_total
+    k = x.size + m_total - sum(tr.r0_measured for tr in trials)
     n_eff = max(n_eff, float(k + 2))
     J = sol.jac
     s2 = rss / max(n - k, 1)

@@ -274,8 +274,9 @@ def simulate_norrbin(t: np.ndarray, rudder_deg: np.ndarray, K: float, T: float, 
     else:
         T_min = T
         Kl, Tl = float(K), float(T)
-    r_scale = abs(K) * float(np.max(np.abs(u))) if u.size else 0.0
-    r_scale = min(r_scale, 5.0)
+    # yaw-rate scale for the step-size rule: the steady state of r + alpha r^3 = K u
+    ku = abs(K) * float(np.max(np.abs(u))) if u.size else 0.0
+    r_scale = min(ku, (ku / alpha) ** (1.0 / 3.0)) if alpha > 0 else ku
     psi, r = _rk4_yaw(h, u.tolist(), Kl, Tl, float(alpha), r0_deg_s, _n_sub(h, T_min, alpha, r_scale))
     return psi + psi0_deg, r
 
