@@ -77,16 +77,30 @@ def _noise_sigma(y: np.ndarray) -> float:
     return float(np.median(np.abs(d2 - np.median(d2))) / 0.6745 / math.sqrt(6.0))
 
 
+def _fit_line(x, y):
+    """Least-squares line through (x, y): (slope, value at the mean of x, mean of x).
+
+    Closed form about the centroid, so it is well conditioned whatever the offset of x
+    (absolute times, or a point far from the samples); slope 0 for a single x value."""
+    xm = x.mean()
+    dx = x - xm
+    sxx = float(dx @ dx)
+    ym = float(y.mean())
+    slope = float(dx @ (y - ym)) / sxx if sxx > 0 else 0.0
+    return slope, ym, float(xm)
+
+
 def _line_at(t, y, tc, half_width, min_pts=2):
     """Value at ``tc`` of a straight line fitted to samples within ``half_width`` of it."""
-    sel = np.nonzero(np.abs(t - tc) <= half_width)[0]
-    if sel.size < min_pts:
+    a = int(np.searchsorted(t, tc - half_width, side="left"))
+    b = int(np.searchsorted(t, tc + half_width, side="right"))
+    if b - a < min_pts:
         k = int(np.clip(np.searchsorted(t, tc), 1, t.size - 1))
-        sel = np.arange(max(0, k - 1), min(t.size, k + 1))
-    if sel.size < 2:
-        return float(y[sel[0]])
-    p = np.polyfit(t[sel] - tc, y[sel], 1)
-    return float(p[1])
+        a, b = max(0, k - 1), min(t.size, k + 1)
+    if b - a < 2:
+        return float(y[a])
+    slope, ym, xm = _fit_line(t[a:b], y[a:b])
+    return ym + slope * (tc - xm)
 
 
 def _crossing(t, y, level, lo, hi, half_width):
@@ -101,11 +115,12 @@ def _crossing(t, y, level, lo, hi, half_width):
     i0 = sel[k[0]]
     ta, tb, ya, yb = t[i0], t[i0 + 1], y[i0], y[i0 + 1]
     tc = ta + (tb - ta) * (level - ya) / (yb - ya) if yb != ya else ta
-    win = np.nonzero(np.abs(t - tc) <= half_width)[0]
-    if win.size >= 3:
-        p = np.polyfit(t[win] - tc, y[win], 1)
-        if p[0] > 0:
-            tc2 = tc + (level - p[1]) / p[0]
+    a = int(np.searchsorted(t, tc - half_width, side="left"))
+    b = int(np.searchsorted(t, tc + half_width, side="right"))
+    if b - a >= 3:
+        slope, ym, xm = _fit_line(t[a:b], y[a:b])
+        if slope > 0:
+            tc2 = xm + (level - ym) / slope
             if abs(tc2 - tc) <= half_width:
                 tc = tc2
     return float(tc)
@@ -243,12 +258,19 @@ def _find_ramps(t, d) -> _Ramps | None:
         idx = idx[(f[idx] >= 0.15) & (f[idx] <= 0.85)]
         if idx.size < 2:
             idx = np.array([max(j - 1, 0), j])
-        p = np.polyfit(t[idx], d[idx], 1)
-        if p[0] == 0 or np.sign(p[0]) != np.sign(span):
-            p = np.polyfit(t[[max(j - 1, 0), j]], d[[max(j - 1, 0), j]], 1)
-        t_exec.append(float((prev - p[1]) / p[0]))
-        t_end.append(float((new - p[1]) / p[0]))
-        rate.append(float(abs(p[0])))
+        slope, ym, xm = _fit_line(t[idx], d[idx])
+        t0 = xm + (prev - ym) / slope if slope * span > 0 else math.nan
+        # a fit that is flat (quantised samples of one value) or whose execute falls outside
+        # the stretch since the previous transition is no ramp: use the two samples around
+        # the threshold crossing (x[j-1] is not beyond it, x[j] is, so they differ)
+        if not (t[lo_bound] <= t0 <= t[j]):
+            i0 = max(j - 1, 0)
+            slope = (d[j] - d[i0]) / (t[j] - t[i0]) if j > i0 else 0.0
+            ym, xm = float(d[j]), float(t[j])
+            t0 = xm + (prev - ym) / slope if slope != 0 else float(t[j])
+        t_exec.append(float(t0))
+        t_end.append(float(xm + (new - ym) / slope) if slope != 0 else float(t[j]))
+        rate.append(float(abs(slope)))
         prev = new
     return _Ramps(center, amp, sides, t_exec, t_end, rate, levels, app)
 

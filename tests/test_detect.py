@@ -117,6 +117,28 @@ def test_course_keeping_recognised():
     assert det2.kind == "course_keeping"
 
 
+SAMPLE = Path(__file__).resolve().parents[1] / "sample_trials"
+
+
+@pytest.mark.parametrize("trial", ["container-d/container-d-ck.txt", "tanker-c/tanker-c-ck.log"])
+def test_course_keeping_without_sidecar_no_numpy_warnings(trial):
+    """The vessel-level stage re-detects records without their sidecar. On these autopilot
+    records (0.1 deg quantised rudder) the ramp line fits were flat or far off the data,
+    and np.polyfit warned (RankWarning) on every run; the centred closed-form fit and the
+    ramp sanity check leave no warning."""
+    import warnings
+
+    from pipeline.ingest import ingest_file
+    from pipeline.vessel import load_vessel
+
+    path = SAMPLE / trial
+    frame = ingest_file(path, load_vessel(path.parent / "vessel.toml")).frame
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        det = detect_trial(frame, vessel(), TrialMeta())
+    assert det.kind == "course_keeping"
+
+
 def test_imo_verdict_from_vessel():
     frame, _ = make_trial(0.1, 50.0)
     v = vessel(lpp=150.0, speed_mps=7.5)          # L/V = 20 s -> limits 15 and 32.5 deg
