@@ -207,3 +207,23 @@ def test_bare_nmea_timed_by_zda(tmp_path):
     assert res.source_format == "nmea_rmc"
     np.testing.assert_allclose(res.frame["t"], tr.t, atol=1e-6)
     np.testing.assert_array_equal(res.frame["rudder_deg"], tr.rudder)  # port sensor used
+
+
+def test_parse_decimal_random_texts_equal_python_float():
+    # both decoders (one 64-bit word up to 8 characters, the byte matrix beyond) against float()
+    rng = np.random.default_rng(7)
+    alphabet = list("0123456789") * 4 + list(".-+ ,eE*xA")
+    texts = ["".join(rng.choice(alphabet, rng.integers(0, 12))) for _ in range(4000)]
+    texts += [f"{v:.{rng.integers(0, 6)}f}" for v in rng.uniform(-1e4, 1e4, 2000)]
+    texts = [t.replace(",", "") for t in texts]
+    for group in (texts, [t for t in texts if len(t) <= 8]):
+        data = ",".join(group).encode()
+        buf = np.frombuffer(data, np.uint8)
+        lens = np.array([len(t) for t in group])
+        a = np.concatenate(([0], np.cumsum(lens + 1)[:-1]))
+        got = parse_decimal(buf, a, a + lens)
+        for t, g in zip(group, got):
+            ok = (t.lstrip("+-").replace(".", "", 1).isdigit() and t[1:].lstrip("0123456789.") == ""
+                  and len(t.lstrip("+-").replace(".", "")) <= 15)
+            want = float(t) if ok else math.nan
+            assert _same(g, want), (t, g, want)

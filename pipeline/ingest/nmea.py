@@ -119,11 +119,106 @@ def _right_aligned(buf: np.ndarray, b: np.ndarray, width: int) -> np.ndarray:
     return m
 
 
+def _u64(x: int) -> np.uint64:
+    return np.uint64(x & 0xFFFFFFFFFFFFFFFF)
+
+
+def _bytes8(x: int) -> np.uint64:
+    return _u64(x * 0x0101010101010101)
+
+
+_LOW = np.array([(1 << (8 * c)) - 1 for c in range(9)], dtype=np.uint64)  # the c lowest bytes
+_POW10_F = 10.0 ** np.arange(25)
+_B7F, _B80, _B30, _B76 = _bytes8(0x7F), _bytes8(0x80), _bytes8(0x30), _bytes8(0x76)
+_B1E, _B1D, _B1B = _bytes8(0x1E), _bytes8(0x1D), _bytes8(0x1B)  # '.', '-', '+' after ^ '0'
+_SWAR = ((_bytes8(0x0F), np.uint64(2561), np.uint64(8)),
+         (_u64(0x00FF00FF00FF00FF), np.uint64(6553601), np.uint64(16)),
+         (_u64(0x0000FFFF0000FFFF), np.uint64(42949672960001), np.uint64(32)))
+
+
+def _words_at(buf: np.ndarray, pos: np.ndarray) -> np.ndarray:
+    """Little-endian uint64 words of ``buf[pos : pos + 8]`` (one unaligned 8-byte read per position)."""
+    view = np.ndarray((buf.size - 7,), dtype="<u8", buffer=buf, strides=(1,))
+    return view[pos]
+
+
+def _zero_bytes(x: np.ndarray) -> np.ndarray:
+    """0x80 in every byte of ``x`` that is zero, 0 elsewhere (exact: no carries between bytes)."""
+    return ~(((x & _B7F) + _B7F) | x) & _B80
+
+
+def _byte_col(bit: np.ndarray) -> np.ndarray:
+    """Byte index (0..7) of the lowest flagged byte of a 0x80-per-byte mask (8 when none)."""
+    return (np.bitwise_count((bit - np.uint64(1)) & ~bit).astype(np.int64) - 7) // 8 + (bit == 0)
+
+
+def _eight_digits(words: np.ndarray) -> np.ndarray:
+    """Value of the 8 digit bytes (0..9) of each little-endian uint64 word, first byte most significant.
+
+    The SWAR reduction of Lemire's ``parse_eight_digits_unrolled``: neighbouring
+    digits, then pairs, then quads are combined by one multiply-shift each.
+    """
+    for mask, mul, shift in _SWAR:
+        words = ((words & mask) * mul) >> shift
+    return (words & np.uint64(0xFFFFFFFF)).astype(np.int64)
+
+
 def parse_decimal(buf: np.ndarray, a: np.ndarray, b: np.ndarray, max_width: int = 17) -> np.ndarray:
     """Decode the decimal numbers ``buf[a:b]`` (vectorised), NaN when empty or not a number.
 
     Accepts an optional sign, up to 15 digits and at most one dot (the NMEA
-    number syntax). The numbers are right-aligned in a byte matrix, so every
+    number syntax); the value equals ``float(text)`` bit for bit. Numbers of
+    up to 8 characters (headings, rates, rudder angles, speeds: nearly every
+    NMEA field) are decoded a 64-bit word at a time (SWAR): each number is
+    one unaligned little-endian read ending at ``b``, with '0' put before it;
+    ``x ^ '0'`` turns digit bytes into 0..9, byte masks flag the other bytes,
+    the dot and the sign; the digits left of the dot move one byte up (the
+    dot's column taken out) and :func:`_eight_digits` gives the integer
+    mantissa, divided by a power of ten. Longer numbers take
+    :func:`_parse_decimal_matrix`.
+    """
+    a = np.asarray(a, dtype=np.int64)
+    b = np.asarray(b, dtype=np.int64)
+    n = a.size
+    if n == 0:
+        return np.full(0, np.nan)
+    length = b - a
+    src = np.ascontiguousarray(buf, dtype=np.uint8)
+    if int(length.max()) > 8 or src.size < 16:
+        return _parse_decimal_matrix(src, a, b, max_width)
+    start = b - 8
+    if int(start.min()) < 0:  # numbers near the buffer start: read from a copy with zeros in front
+        src = np.concatenate((np.zeros(8, dtype=np.uint8), src))
+        start = start + 8
+    lead = np.maximum(8 - length, 0)  # first column of each number
+    w = _words_at(src, start)
+    outside = _LOW[lead]
+    v = ((w & ~outside) | (_B30 & outside)) ^ _B30  # digits 0..9, '.' 0x1E, '-' 0x1D, '+' 0x1B
+    nondig = (((v & _B7F) + _B76) | v) & _B80  # 0x80 in the bytes >= 10
+    dot = _zero_bytes(v ^ _B1E)
+    minus = _zero_bytes(v ^ _B1D)
+    sign = minus | _zero_bytes(v ^ _B1B)
+    nnd = np.bitwise_count(nondig)
+    ndots = np.bitwise_count(dot)
+    nsign = np.bitwise_count(sign)
+    dotcol = np.where(dot != 0, _byte_col(dot), -1)
+    digits = v & ~((nondig >> np.uint64(7)) * np.uint64(0xFF))
+    left = _LOW[np.maximum(dotcol, 0)]  # the bytes left of the dot move one byte up
+    mant = _eight_digits(((digits & left) << np.uint64(8)) | (digits & ~left))
+    nfrac = np.where(dotcol >= 0, 7 - dotcol, 0)
+    ndig = length - ndots - nsign
+    ok = ((length > 0) & (nnd == ndots + nsign) & (ndots <= 1) & (ndig >= 1)
+          & ((nsign == 0) | ((nsign == 1) & (_byte_col(sign) == lead))))
+    val = mant.astype(np.float64) / _POW10_F[nfrac]
+    val = np.where(minus != 0, -val, val)
+    val[~ok] = np.nan
+    return val
+
+
+def _parse_decimal_matrix(buf: np.ndarray, a: np.ndarray, b: np.ndarray, max_width: int = 17) -> np.ndarray:
+    """:func:`parse_decimal` for numbers longer than 8 characters (TAG times, positions).
+
+    The numbers are right-aligned in a byte matrix, so every
     column has one power of ten and the integer mantissa is one matrix-vector
     product (exact: every partial sum is an integer below 2**53); the value is
     the mantissa divided by a power of ten, which equals ``float(text)`` bit for bit.
@@ -377,9 +472,12 @@ def parse_nmea(data: bytes) -> NmeaParse:
     if tag_rows.size:
         ts = starts[tag_rows] + 1
         te = tag_star[tag_rows]
-        # "c:" at the start of the block or after a comma
-        cc = np.flatnonzero((raw[:-1] == ord("c")) & (raw[1:] == ord(":"))).astype(np.int64)
-        c_at = _next_pos(cc, ts)
+        # "c:" at the start of the block (checked directly) or after a comma (searched)
+        c_at = ts.copy()
+        other = np.flatnonzero((_byte_at(buf, ts) != ord("c")) | (_byte_at(buf, ts + 1) != ord(":")))
+        if other.size:
+            cc = np.flatnonzero((raw[:-1] == ord("c")) & (raw[1:] == ord(":"))).astype(np.int64)
+            c_at[other] = _next_pos(cc, ts[other])
         c_ok = (c_at < te) & ((c_at == ts) | (_byte_at(buf, c_at - 1) == _COMMA))
         v_end = np.minimum(_next_pos(cpos, c_at + 2), te)
         val = parse_decimal(buf, np.where(c_ok, c_at + 2, 0), np.where(c_ok, v_end, 0))
