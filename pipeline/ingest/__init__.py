@@ -67,14 +67,19 @@ def _resample(t_target: np.ndarray, t_sig: np.ndarray, v_sig: np.ndarray, angle:
     if not fin.any():
         return None
     ts, vs = t_sig[fin], v_sig[fin]
-    order = np.argsort(ts, kind="stable")
-    ts, vs = ts[order], vs[order]
+    d = np.diff(ts)
+    if not (d >= 0).all():
+        order = np.argsort(ts, kind="stable")
+        ts, vs = ts[order], vs[order]
+        d = np.diff(ts)
     if angle:
         vs = np.unwrap(vs, period=360.0)
+    if ts.shape == t_target.shape and (d > 0).all() and np.array_equal(ts, t_target):
+        # logged at the target instants (ROT and RSA with the HDT stamps): the values themselves
+        return np.mod(vs, 360.0) if angle else vs.copy()
     out = np.interp(t_target, ts, vs)
     if angle:
         out = np.mod(out, 360.0)
-    d = np.diff(ts)
     d = d[d > 0]
     tol = 3.0 * float(np.median(d)) if d.size else 1e-6
     k = np.searchsorted(ts, t_target)

@@ -45,6 +45,10 @@ def _code(name: bytes) -> int:
 
 SENTENCES = ("HDT", "THS", "ROT", "RSA", "VTG", "RMC", "VHW", "GGA", "ZDA")
 _CODES = {s: _code(s.encode()) for s in SENTENCES}
+# the fields read of each sentence (1-based after the address): (numbers, letters)
+_FIELDS = {"HDT": ((1,), ()), "THS": ((1,), (2,)), "ROT": ((1,), (2,)), "RSA": ((1, 3), (2, 4)),
+           "VTG": ((1, 5, 7), ()), "VHW": ((5, 7), ()), "RMC": ((1, 3, 5, 7, 8, 9), (2, 4, 6)),
+           "GGA": ((2, 4, 6), (3, 5)), "ZDA": ((1, 2, 3, 4), ())}
 
 
 @dataclass
@@ -129,6 +133,7 @@ def _bytes8(x: int) -> np.uint64:
 
 _LOW = np.array([(1 << (8 * c)) - 1 for c in range(9)], dtype=np.uint64)  # the c lowest bytes
 _POW10_F = 10.0 ** np.arange(25)
+_CHUNK = 8192  # rows per block of the word decoder
 _B7F, _B80, _B30, _B76 = _bytes8(0x7F), _bytes8(0x80), _bytes8(0x30), _bytes8(0x76)
 _B1E, _B1D, _B1B = _bytes8(0x1E), _bytes8(0x1D), _bytes8(0x1B)  # '.', '-', '+' after ^ '0'
 _SWAR = ((_bytes8(0x0F), np.uint64(2561), np.uint64(8)),
@@ -184,8 +189,23 @@ def parse_decimal(buf: np.ndarray, a: np.ndarray, b: np.ndarray, max_width: int 
         return np.full(0, np.nan)
     length = b - a
     src = np.ascontiguousarray(buf, dtype=np.uint8)
-    if int(length.max()) > 8 or src.size < 16:
+    if src.size < 16:
         return _parse_decimal_matrix(src, a, b, max_width)
+    empty = length <= 0
+    if empty.mean() > 0.1:  # many empty fields (e.g. an unused RSA port sensor): NaN without decoding
+        out = np.full(n, np.nan)
+        out[~empty] = parse_decimal(src, a[~empty], b[~empty], max_width)
+        return out
+    long = length > 8
+    if long.any():  # the longer numbers by the byte matrix, the others by words
+        out = np.empty(n)
+        out[long] = _parse_decimal_matrix(src, a[long], b[long], max_width)
+        if not long.all():
+            out[~long] = parse_decimal(src, a[~long], b[~long], max_width)
+        return out
+    if n > _CHUNK:  # blocks whose temporaries stay in the CPU cache
+        return np.concatenate([parse_decimal(src, a[i:i + _CHUNK], b[i:i + _CHUNK], max_width)
+                               for i in range(0, n, _CHUNK)])
     start = b - 8
     if int(start.min()) < 0:  # numbers near the buffer start: read from a copy with zeros in front
         src = np.concatenate((np.zeros(8, dtype=np.uint8), src))
@@ -391,8 +411,11 @@ class _PrefixXor:
 
     def __init__(self, buf: np.ndarray, n: int):
         nw = (n + 8) // 8
-        padded = np.zeros(nw * 8, dtype=np.uint8)
-        padded[:n] = buf[:n]
+        if buf.size >= nw * 8 and not buf[n:nw * 8].any() and buf.flags.c_contiguous:
+            padded = buf[:nw * 8]  # the parser's buffer already ends in zeros
+        else:
+            padded = np.zeros(nw * 8, dtype=np.uint8)
+            padded[:n] = buf[:n]
         self.words = padded.view("<u8")
         self.prefix = np.bitwise_xor.accumulate(self.words)
 
@@ -496,7 +519,7 @@ def parse_nmea(data: bytes) -> NmeaParse:
     # -- fields of the sentences we use
     first_comma_k = np.searchsorted(cpos, sidx_c, side="left")
 
-    def field_bounds(rows: np.ndarray, j: int) -> tuple[np.ndarray, np.ndarray]:
+    def field_bounds(rows: np.ndarray, j: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Start and end of field ``j`` (1-based after the address) of ``rows``; empty when absent."""
         k = first_comma_k[rows] + (j - 1)
         st = star_c[rows]
@@ -508,45 +531,60 @@ def parse_nmea(data: bytes) -> NmeaParse:
         b = np.where(present, c1, 0)
         return a, b
 
-    def num(rows, j):
-        a, b = field_bounds(rows, j)
-        return parse_decimal(buf, a, b)
-
-    def letter(rows, j):
-        a, b = field_bounds(rows, j)
-        return np.where(b > a, _byte_at(buf, a), 0)
+    # every numeric and letter field of every sentence type in one decode each
+    type_rows = {name: np.flatnonzero(ok & (code == cval)) for name, cval in _CODES.items()}
+    keys = [(name, j, is_num) for name, (nums, letters) in _FIELDS.items()
+            for j, is_num in [(j, True) for j in nums] + [(j, False) for j in letters]]
+    sizes = [type_rows[name].size for name, _, _ in keys]
+    all_rows = np.concatenate([type_rows[name] for name, _, _ in keys])
+    all_j = np.repeat([j for _, j, _ in keys], sizes)
+    fa, fb = field_bounds(all_rows, all_j)
+    is_num = np.repeat([isn for _, _, isn in keys], sizes)
+    values = np.full(all_rows.size, np.nan)
+    values[is_num] = parse_decimal(buf, fa[is_num], fb[is_num])
+    letters = np.where(fb > fa, _byte_at(buf, fa), 0)
+    offsets = np.concatenate(([0], np.cumsum(sizes)))
+    decoded = {(name, j): (values[o0:o1], letters[o0:o1])
+               for (name, j, _), o0, o1 in zip(keys, offsets[:-1], offsets[1:])}
 
     sentences: dict[str, dict[str, np.ndarray]] = {}
     known = np.zeros(nlines, dtype=bool)
-    for name, cval in _CODES.items():
-        rows = np.flatnonzero(ok & (code == cval))
+    for name in _CODES:
+        rows = type_rows[name]
         known[rows] = True
+
+        def num(j, name=name):
+            return decoded[(name, j)][0]
+
+        def letter(j, name=name):
+            return decoded[(name, j)][1]
+
         d: dict[str, np.ndarray] = {"line": rows, "time_s": line_time[rows]}
         if name in ("HDT", "THS"):
-            d["heading_deg"] = num(rows, 1)
+            d["heading_deg"] = num(1)
             if name == "THS":  # mode V = not valid
-                d["heading_deg"] = np.where(letter(rows, 2) == ord("V"), np.nan, d["heading_deg"])
+                d["heading_deg"] = np.where(letter(2) == ord("V"), np.nan, d["heading_deg"])
         elif name == "ROT":
-            d["rot_deg_min"] = np.where(letter(rows, 2) == ord("A"), num(rows, 1), np.nan)
+            d["rot_deg_min"] = np.where(letter(2) == ord("A"), num(1), np.nan)
         elif name == "RSA":
-            stbd = np.where(letter(rows, 2) == ord("A"), num(rows, 1), np.nan)
-            port = np.where(letter(rows, 4) == ord("A"), num(rows, 3), np.nan)
+            stbd = np.where(letter(2) == ord("A"), num(1), np.nan)
+            port = np.where(letter(4) == ord("A"), num(3), np.nan)
             d["rudder_stbd_deg"] = stbd
             d["rudder_port_deg"] = port
             d["rudder_deg"] = np.where(np.isfinite(stbd), stbd, port)
         elif name == "VTG":
-            d["cog_deg"] = num(rows, 1)
-            sog = num(rows, 5)
-            kmh = num(rows, 7)
+            d["cog_deg"] = num(1)
+            sog = num(5)
+            kmh = num(7)
             d["sog_kn"] = np.where(np.isfinite(sog), sog, kmh / 1.852)
         elif name == "VHW":
-            stw = num(rows, 5)
-            kmh = num(rows, 7)
+            stw = num(5)
+            kmh = num(7)
             d["stw_kn"] = np.where(np.isfinite(stw), stw, kmh / 1.852)
         elif name == "RMC":
-            valid = letter(rows, 2) == ord("A")
-            tod = _hms_to_s(num(rows, 1))
-            date = num(rows, 9)
+            valid = letter(2) == ord("A")
+            tod = _hms_to_s(num(1))
+            date = num(9)
             dd = np.floor(date / 10000.0)
             mo = np.floor(date / 100.0) % 100
             yy = date % 100
@@ -556,18 +594,18 @@ def parse_nmea(data: bytes) -> NmeaParse:
                                     np.where(date_ok, mo, 1).astype(np.int64),
                                     np.where(date_ok, dd, 1).astype(np.int64))
             d["fix_s"] = np.where(date_ok, days * 86400.0 + tod, np.nan)
-            d["lat_deg"] = np.where(valid, _ddmm_to_deg(num(rows, 3), letter(rows, 4), ord("S")), np.nan)
-            d["lon_deg"] = np.where(valid, _ddmm_to_deg(num(rows, 5), letter(rows, 6), ord("W")), np.nan)
-            d["sog_kn"] = np.where(valid, num(rows, 7), np.nan)
-            d["cog_deg"] = np.where(valid, num(rows, 8), np.nan)
+            d["lat_deg"] = np.where(valid, _ddmm_to_deg(num(3), letter(4), ord("S")), np.nan)
+            d["lon_deg"] = np.where(valid, _ddmm_to_deg(num(5), letter(6), ord("W")), np.nan)
+            d["sog_kn"] = np.where(valid, num(7), np.nan)
+            d["cog_deg"] = np.where(valid, num(8), np.nan)
         elif name == "GGA":
-            quality = num(rows, 6)
+            quality = num(6)
             valid = np.isfinite(quality) & (quality > 0)
-            d["lat_deg"] = np.where(valid, _ddmm_to_deg(num(rows, 2), letter(rows, 3), ord("S")), np.nan)
-            d["lon_deg"] = np.where(valid, _ddmm_to_deg(num(rows, 4), letter(rows, 5), ord("W")), np.nan)
+            d["lat_deg"] = np.where(valid, _ddmm_to_deg(num(2), letter(3), ord("S")), np.nan)
+            d["lon_deg"] = np.where(valid, _ddmm_to_deg(num(4), letter(5), ord("W")), np.nan)
         elif name == "ZDA":
-            tod = _hms_to_s(num(rows, 1))
-            dd, mo, yyyy = num(rows, 2), num(rows, 3), num(rows, 4)
+            tod = _hms_to_s(num(1))
+            dd, mo, yyyy = num(2), num(3), num(4)
             date_ok = np.isfinite(dd) & np.isfinite(mo) & np.isfinite(yyyy) & (mo >= 1) & (mo <= 12)
             days = _days_from_civil(np.where(date_ok, yyyy, 1970).astype(np.int64),
                                     np.where(date_ok, mo, 1).astype(np.int64),
