@@ -9,14 +9,22 @@ DESIGN.md §5 (K > 0). Rows for the ``kt_estimates`` table, one per method:
    the measured t_p, y_a and y_g over the same periods (Journée's eqs. 2-4
    without the chart approximations; simulating the delays instead of
    correcting for them removes the error of the ideal-manoeuvre transformation,
-   see tests/test_detect.py). Started from method 1.
+   see tests/test_detect.py). Three equations in three unknowns, solved by
+   Newton's method (forward-difference Jacobian, Broyden updates) started from
+   method 3's K, T, delta_r (about 7 zigzag evaluations); if that fails, from
+   method 1 (Newton, then Levenberg-Marquardt).
 3. ``output_error``: measured rudder in, heading fitted with the exact
-   first-order-hold simulation (pipeline.physics.nomoto). The heading is linear
-   in (K, K delta_r, r0, psi0) for a fixed T, so T is found by variable
-   projection (a 1-D profile search), then all of K, T, delta_r, r0, psi0 are
-   polished with ``scipy.optimize.least_squares`` and an analytic Jacobian
-   (central difference in T on the exact, smooth discretisation). Standard
-   errors from sigma^2 (J^T J)^-1.
+   first-order-hold simulation (the discretisation of pipeline.physics.nomoto).
+   The heading is linear in (K, K delta_r, r0, psi0) for a fixed T, so those
+   start from least squares at method 1's T (or at the minimum of the 1-D
+   profile in T when method 1 failed or its T is out of range), then all of
+   K, T, delta_r, r0, psi0 are polished by Levenberg-Marquardt with the
+   analytic Jacobian (central difference in T on the exact, smooth
+   discretisation). Standard errors from sigma^2 (J^T J)^-1.
+
+Order: 1, then 3 (from 1's T), then 2 (from 3's result). Each start only
+speeds up the convergence to the same solution (the realistic and noise-free
+test sets give the same K, T to 1e-7 as the earlier order 1 -> 2 -> 3).
 
 A failure is a row with status 'failed' (or 'not_applicable') and a reason,
 never a silent NaN.
@@ -29,9 +37,10 @@ import math
 import numpy as np
 import pandas as pd
 from scipy.optimize import least_squares, minimize_scalar
+from scipy.signal import lfilter
 
 from pipeline.physics.journee import event_zigzag, quick_method, zigzag_characteristics
-from pipeline.physics.nomoto import simulate_heading
+from pipeline.physics.nomoto import foh_coefficients
 from pipeline.vessel import Vessel
 
 METHODS = ("journee_quick", "exact_match", "output_error")
@@ -84,18 +93,61 @@ def _periods_used(ch):
     return used or (2, 3)
 
 
-def _match(ch, q, vessel, periods):
+def _newton_broyden(resid, p0, ftol=1e-11, max_eval=40, h=1e-7):
+    """Square system resid(p) = 0 by Newton's method: forward-difference Jacobian at the
+    start, Broyden rank-1 updates after each step, a fresh Jacobian and step halving when
+    a step does not reduce |resid|. The characteristics are exact (closed-form event
+    solution to 1e-12 s), so differences with h = 1e-7 are accurate to ~1e-7.
+
+    Returns (p, residual, n_evaluations, converged)."""
+    n_eval = [0]
+
+    def F(p):
+        n_eval[0] += 1
+        return resid(p)
+
+    def jacobian(p, f):
+        return np.column_stack([(F(p + h * e) - f) / h for e in np.eye(p.size)])
+
+    p = np.asarray(p0, dtype=float)
+    f = F(p)
+    J = jacobian(p, f)
+    fresh = True
+    while n_eval[0] < max_eval:
+        if np.max(np.abs(f)) <= ftol:
+            return p, f, n_eval[0], True
+        try:
+            dp = np.linalg.solve(J, -f)
+        except np.linalg.LinAlgError:
+            return p, f, n_eval[0], False
+        lam = 1.0
+        while True:
+            fn = F(p + lam * dp)
+            if np.linalg.norm(fn) < np.linalg.norm(f) or n_eval[0] >= max_eval:
+                break
+            if not fresh:  # a stale Broyden Jacobian: refresh before shortening the step
+                break
+            lam *= 0.5
+            if lam < 1e-3:
+                return p, f, n_eval[0], False
+        if np.linalg.norm(fn) >= np.linalg.norm(f):
+            J, fresh = jacobian(p, f), True
+            continue
+        s = lam * dp
+        J = J + np.outer(fn - f - J @ s, s) / float(s @ s)
+        p, f, fresh = p + s, fn, False
+    return p, f, n_eval[0], bool(np.max(np.abs(f)) <= ftol)
+
+
+def _match(ch, q, vessel, periods, start=None):
+    """Method 2. ``start``: (K, T, delta_r) to start from (output_error's, when it
+    converged: within a few 0.1 % of the solution on a first-order ship); else the
+    quick method's K, T (or the infinite-rate inversion when it failed) and delta_r at
+    the rudder centre."""
     if ch is None or ch.get("t_p_s") is None or ch.get("y_a_deg") is None:
         return _row("exact_match", vessel, status="not_applicable",
                     reason="no complete zigzag period to take t_p and y_a from")
     start_flags = []
-    if q is None:  # start from the infinite-rate inversion instead (crude, but has a root)
-        a = ch["trigger_nominal_deg"] / ch["d_a_deg"]
-        q = quick_method(ch["t_p_ideal_s"], ch["y_a_ideal_deg"], ch["d_a_deg"], 0.0, a=a)
-        start_flags.append("started from the infinite-rate inversion (quick method failed)")
-        if not q.ok:
-            return _row("exact_match", vessel, status="failed",
-                        reason=f"no starting point: quick method and infinite-rate inversion failed ({q.reason})")
     per = _periods_used(ch)
     n_exec = 2 * max(per) + 1
     da, trig, rate = ch["d_a_deg"], ch["trigger_nominal_deg"], ch["rudder_rate_deg_s"]
@@ -114,23 +166,48 @@ def _match(ch, q, vessel, periods):
         try:
             ez = event_zigzag(K, T, dr, da, trig, rate, n_executes=n_exec, first_side=side,
                               rudder_center_deg=center, delays_s=delays)
-        except ValueError:
+        except (ValueError, OverflowError):
             return np.full(3, 1e3)
         c = zigzag_characteristics(ez, per)
         return (np.array([c["t_p"], c["y_a"], c["y_g"]]) - target) / scale
 
-    # delta_r start from the mean course: y_g ~ -K T dr-ish scaling is model-specific; start at 0
-    p0 = np.array([math.log(q.K), math.log(q.T), center])
-    try:
-        res = least_squares(resid, p0, method="lm", xtol=1e-12, ftol=1e-12, x_scale=[1.0, 1.0, 1.0],
-                            diff_step=1e-7, max_nfev=400)
-    except Exception as exc:  # noqa: BLE001 (reported, not swallowed)
-        return _row("exact_match", vessel, status="failed", reason=f"least_squares: {exc}")
-    K, T, dr = math.exp(res.x[0]), math.exp(res.x[1]), res.x[2]
-    worst = float(np.max(np.abs(res.fun)))
-    if not res.success or worst > 1e-6:
+    def quick_start():
+        nonlocal q
+        if q is None:  # start from the infinite-rate inversion instead (crude, but has a root)
+            a = ch["trigger_nominal_deg"] / ch["d_a_deg"]
+            q = quick_method(ch["t_p_ideal_s"], ch["y_a_ideal_deg"], ch["d_a_deg"], 0.0, a=a)
+            start_flags.append("started from the infinite-rate inversion (quick method failed)")
+            if not q.ok:
+                return None
+        return np.array([math.log(q.K), math.log(q.T), center])
+
+    res = None
+    if start is not None and all(v is not None and math.isfinite(v) for v in start) \
+            and start[0] > 0 and start[1] > 0:
+        p, f, _, ok = _newton_broyden(resid, np.array([math.log(start[0]), math.log(start[1]), start[2]]))
+        if ok:
+            res = (p, f, True, "Newton from output_error")
+    if res is None:  # from the quick method: Newton, then Levenberg-Marquardt (slower, wider basin)
+        p0 = quick_start()
+        if p0 is None:
+            return _row("exact_match", vessel, status="failed", iterations=calls[0],
+                        reason=f"no starting point: quick method and infinite-rate inversion failed ({q.reason})")
+        p, f, _, ok = _newton_broyden(resid, p0)
+        if ok:
+            res = (p, f, True, "Newton from the quick method")
+        else:
+            try:
+                lm = least_squares(resid, p0, method="lm", xtol=1e-12, ftol=1e-12, diff_step=1e-7,
+                                   max_nfev=400)
+            except Exception as exc:  # noqa: BLE001 (reported, not swallowed)
+                return _row("exact_match", vessel, status="failed", reason=f"least_squares: {exc}")
+            res = (lm.x, lm.fun, lm.success, lm.message)
+    p, f, success, message = res
+    K, T, dr = math.exp(p[0]), math.exp(p[1]), p[2]
+    worst = float(np.max(np.abs(f)))
+    if not success or worst > 1e-6:
         return _row("exact_match", vessel, status="failed", iterations=calls[0],
-                    reason=f"characteristics not matched (max relative residual {worst:.2e}; {res.message})")
+                    reason=f"characteristics not matched (max relative residual {worst:.2e}; {message})")
     flags = start_flags + ([ch["flags"]] if ch.get("flags") else [])
     return _row("exact_match", vessel, K, T, dr, iterations=calls[0], flags=flags)
 
@@ -147,21 +224,117 @@ def _uniform(t, *ys):
     return (tu, *(np.interp(tu, t, y) for y in ys)), True
 
 
-def _basis(tau, rudder, T):
-    """Columns of psi = K * A0 - (K dr) * A1 + r0 * A2 + psi0 (unit-gain responses) for T [s]."""
-    a0, _ = simulate_heading(tau, rudder, 1.0, T)
-    e = np.exp(-tau / T)
-    a1 = tau - T * (1.0 - e)        # response to a unit constant rudder
-    a2 = T * (1.0 - e)              # free response to a unit initial yaw rate
-    return a0, a1, a2, e
+class _UnitResponses:
+    """Unit-gain responses of ``T r' + r = u`` to the sampled rudder, exact FOH (as
+    pipeline.physics.nomoto.simulate_heading with K = 1, r0 = 0, psi0 = 0), with the
+    T-independent part computed once.
+
+    nomoto's heading step is psi[k+1] = psi[k] + h (u[k] + u[k+1]) / 2 - T (r[k+1] - r[k]),
+    so the unit heading response is ``a0 = C - T r(T)`` with C the trapezoidal integral of
+    the rudder: per trial value of T only the rate r(T) is filtered (one lfilter call)."""
+
+    def __init__(self, tau, rudder):
+        self.tau = tau
+        self.u = np.asarray(rudder, dtype=float)
+        self.h = float(tau[1] - tau[0])
+        self.C = np.concatenate([[0.0], np.cumsum(0.5 * self.h * (self.u[1:] + self.u[:-1]))])
+        self._cache = {}
+        self._basis_T, self._basis = None, None
+
+    def rate(self, T):
+        """Unit-gain yaw-rate response r(T) [per deg of rudder], r[0] = 0."""
+        r = self._cache.get(T)
+        if r is None:
+            a, b0, b1 = foh_coefficients(self.h, 1.0, T)
+            w, _ = lfilter([0.0, a * b1 + b0], [1.0, -a], self.u, zi=[-b1 * self.u[0]])
+            r = w + b1 * self.u
+            if len(self._cache) > 4:
+                self._cache.clear()
+            self._cache[T] = r
+        return r
+
+    def basis(self, T):
+        """Columns of psi = K a0 - (K dr) a1 + r0 a2 + psi0 for T [s]: a0 (unit rudder
+        response), a1 (response to a unit constant rudder), a2 (free response to a unit
+        initial yaw rate), and e = exp(-tau/T)."""
+        if self._basis_T == T:
+            return self._basis
+        r = self.rate(T)
+        a0 = self.C - T * r
+        e = np.exp(-self.tau / T)
+        a2 = T * (1.0 - e)
+        self._basis_T, self._basis = T, (a0, self.tau - a2, a2, e)
+        return self._basis
+
+    def da0_dT(self, T):
+        """d a0 / d T of the discrete (exact FOH) response: -r - T dr/dT, dr/dT by a central
+        difference (the discretisation is smooth in T; relative error ~1e-10)."""
+        hT = 1e-5 * T
+        drdT = (self.rate(T + hT) - self.rate(T - hT)) / (2.0 * hT)
+        return -self.rate(T) - T * drdT
 
 
-def _profile(tau, rudder, psi, T):
-    a0, a1, a2, _ = _basis(tau, rudder, T)
-    A = np.column_stack([a0, -a1, a2, np.ones_like(tau)])
-    coef, *_ = np.linalg.lstsq(A, psi, rcond=None)
-    r = A @ coef - psi
+def _linear_part(resp, psi, T, step=1):
+    """Variable projection: for fixed T the heading is linear in (K, K dr, r0, psi0);
+    least-squares coefficients and residual sum of squares (on every ``step``-th sample)."""
+    a0, a1, a2, _ = resp.basis(T)
+    A = np.column_stack([a0[::step], -a1[::step], a2[::step], np.ones(a0[::step].size)])
+    y = psi[::step]
+    coef, *_ = np.linalg.lstsq(A, y, rcond=None)
+    r = A @ coef - y
     return float(r @ r), coef
+
+
+def _lm(resid_jac, resid, p0, xtol=1e-7, ftol=1e-14, max_iter=100):
+    """Levenberg-Marquardt on a few parameters (Marquardt's diagonal scaling, normal
+    equations of the column-scaled Jacobian, which are well conditioned here: 5 columns).
+
+    Converged when an accepted step is below ``xtol`` relative in every parameter: the
+    Gauss-Newton iteration on this nearly linear, small-residual problem converges
+    about quadratically, so the error left is well below xtol (1e-7), far below the
+    1e-3 accuracy the trials need.
+
+    ``resid_jac(p) -> (f, J)``, ``resid(p) -> f or None`` (None: p not admissible).
+    Returns (p, f, J, n_iterations, n_evaluations, converged, message)."""
+    p = np.asarray(p0, dtype=float)
+    f, J = resid_jac(p)
+    cost = float(f @ f)
+    lam = 1e-4
+    nev = 1
+    for it in range(1, max_iter + 1):
+        g = J.T @ f
+        H = J.T @ J
+        d = np.sqrt(np.maximum(np.diag(H), 1e-300))
+        Hs = H / np.outer(d, d)
+        gs = g / d
+        while True:
+            try:
+                step = -np.linalg.solve(Hs + lam * np.eye(p.size), gs) / d
+            except np.linalg.LinAlgError:
+                step = None
+            if step is not None and np.all(np.abs(step) <= xtol * (np.abs(p) + xtol)):
+                # at the minimum already (a step this small can only change the cost by
+                # round-off, which must not be taken for a failed step)
+                return p, f, J, it, nev, True, "converged (step)"
+            pn = p + step if step is not None else None
+            fn = resid(pn) if pn is not None else None
+            nev += 1
+            if fn is not None:
+                cn = float(fn @ fn)
+                if cn <= cost:
+                    break
+            lam *= 10.0
+            if lam > 1e12:
+                return p, f, J, it, nev, False, "no decrease of the sum of squares"
+        small_step = np.all(np.abs(step) <= xtol * (np.abs(p) + xtol))
+        small_gain = cost - cn <= ftol * cost
+        p, cost = pn, cn
+        lam = max(lam * 0.1, 1e-12)
+        f, J = resid_jac(p)
+        nev += 1
+        if small_step or small_gain:
+            return p, f, J, it, nev, True, "converged (" + ("step" if small_step else "cost") + ")"
+    return p, f, J, max_iter, nev, False, f"no convergence in {max_iter} iterations"
 
 
 def output_error_fit(t, rudder_deg, heading_deg, T_start=None, T_bounds=(0.5, 3000.0)):
@@ -170,85 +343,84 @@ def output_error_fit(t, rudder_deg, heading_deg, T_start=None, T_bounds=(0.5, 30
     Parameters
     ----------
     t : ndarray [s] (uniform), rudder_deg, heading_deg : ndarray [deg]
-    T_start : float [s] optional start for T (else a log-spaced profile scan)
+    T_start : float [s] optional start for T (else a profile search over ``T_bounds``)
 
     Returns
     -------
     dict with K [1/s], T [s], delta_r [deg], r0 [deg/s], psi0 [deg], their standard errors,
     rms [deg], nfev, success, message.
+
+    Notes
+    -----
+    Model psi = K a0(T) - K dr a1(T) + r0 a2(T) + psi0 with the exact FOH unit responses
+    (:class:`_UnitResponses`). The start: for the given T (or the profile minimum:
+    a 25-point log scan then a bounded 1-D search on ~1500 samples; the responses are
+    simulated at the full rate and only then decimated) the four linear parameters by
+    least squares. Then all five by Levenberg-Marquardt with the analytic Jacobian
+    (:func:`_lm`) at the full rate; standard errors from sigma^2 (J^T J)^-1.
     """
     tau = t - t[0]
     n = tau.size
-    step = max(1, n // 1500)  # decimated profile scan: fast, the polish uses every sample
-    # the basis is simulated on the full grid (exact FOH) and only then decimated
-    td, yd = tau[::step], heading_deg[::step]
-
-    def prof(logT, full=False):
-        T = math.exp(logT)
-        a0, a1, a2, _ = _basis(tau, rudder_deg, T)
-        A = np.column_stack([a0[::step], -a1[::step], a2[::step], np.ones(td.size)])
-        coef, *_ = np.linalg.lstsq(A, yd, rcond=None)
-        r = A @ coef - yd
-        return float(r @ r)
-
+    psi = np.asarray(heading_deg, dtype=float)
+    resp = _UnitResponses(tau, rudder_deg)
+    step = max(1, n // 1500)  # decimated profile search: the polish uses every sample
     lo, hi = math.log(T_bounds[0]), math.log(T_bounds[1])
-    vals = []
+    n_prof = [0]
+
+    def prof(logT):
+        n_prof[0] += 1
+        return _linear_part(resp, psi, math.exp(logT), step)[0]
 
     def scan():
         grid = np.linspace(lo, hi, 25)
-        vals.extend(prof(g) for g in grid)
-        j = int(np.argmin(vals[-25:]))
+        vals = [prof(g) for g in grid]
+        j = int(np.argmin(vals))
         a, b = grid[max(j - 1, 0)], grid[min(j + 1, len(grid) - 1)]
         return math.exp(minimize_scalar(prof, bounds=(a, b), method="bounded",
                                         options={"xatol": 1e-3}).x)
 
     def start(T0):
-        _, coef = _profile(tau, rudder_deg, heading_deg, T0)
-        K0, Kdr0, r00, psi00 = coef
+        _, (K0, Kdr0, r00, psi00) = _linear_part(resp, psi, T0, step)
         return np.array([K0, T0, Kdr0 / K0 if K0 != 0 else 0.0, r00, psi00])
 
-    # a good T_start (from exact_match) goes straight to the polish; else the profile scan
-    use_start = T_start is not None and T_bounds[0] < T_start < T_bounds[1]
-    p0 = start(T_start if use_start else scan())
-
-    def model(p):
+    def resid(p):
         K, T, dr, r0, ps0 = p
-        a0, a1, a2, e = _basis(tau, rudder_deg, T)
-        return K * a0 - K * dr * a1 + r0 * a2 + ps0, (a0, a1, a2, e)
+        if not (T_bounds[0] * 1e-3 < T < T_bounds[1] * 1e3):
+            return None
+        a0, a1, a2, _ = resp.basis(T)
+        return K * a0 - K * dr * a1 + r0 * a2 + ps0 - psi
 
-    def fun(p):
-        return model(p)[0] - heading_deg
-
-    def jac(p):
+    def resid_jac(p):
         K, T, dr, r0, _ = p
-        _, (a0, a1, a2, e) = model(p)
-        hT = 1e-5 * T  # FOH response is smooth in T (exact discretisation): central difference
-        ap, _ = simulate_heading(tau, rudder_deg, 1.0, T + hT)
-        am, _ = simulate_heading(tau, rudder_deg, 1.0, T - hT)
-        da0 = (ap - am) / (2 * hT)
+        a0, a1, a2, e = resp.basis(T)
+        f = K * a0 - K * dr * a1 + r0 * a2 + p[4] - psi
         x = tau / T
-        da1 = -1.0 + e * (1.0 + x)
-        da2 = 1.0 - e * (1.0 + x)
-        return np.column_stack([a0 - dr * a1, K * da0 - K * dr * da1 + r0 * da2, -K * a1, a2,
-                                np.ones_like(tau)])
+        da2 = 1.0 - e * (1.0 + x)          # d a2 / dT; d a1 / dT = -d a2 / dT
+        J = np.column_stack([a0 - dr * a1, K * resp.da0_dT(T) + (K * dr + r0) * da2, -K * a1, a2,
+                             np.ones(n)])
+        return f, J
 
-    res = least_squares(fun, p0, jac=jac, method="lm", xtol=1e-10, ftol=1e-12, max_nfev=100,
-                        x_scale="jac")
-    if use_start and not (res.success and res.x[0] > 0 and res.x[1] > 0):  # fall back to the scan
-        res = least_squares(fun, start(scan()), jac=jac, method="lm", xtol=1e-10, ftol=1e-12,
-                            max_nfev=100, x_scale="jac")
-    K, T, dr, r0, ps0 = res.x
-    J = res.jac
+    def fit(p0):
+        return _lm(resid_jac, resid, p0)
+
+    # a good T_start (from the quick method) goes straight to the polish; else the profile search
+    use_start = T_start is not None and T_bounds[0] < T_start < T_bounds[1]
+    pfit, f, J, nit, nev, conv, msg = fit(start(T_start if use_start else scan()))
+    if use_start and not (conv and pfit[0] > 0 and pfit[1] > 0):  # fall back to the search
+        pfit, f, J, nit, nev2, conv, msg = fit(start(scan()))
+        nev += nev2
+    K, T, dr, r0, ps0 = pfit
     dof = max(n - 5, 1)
-    s2 = float(res.fun @ res.fun) / dof
+    sse = float(f @ f)
+    s2 = sse / dof
     try:
         cov = np.linalg.inv(J.T @ J) * s2
         se = np.sqrt(np.maximum(np.diag(cov), 0.0))
     except np.linalg.LinAlgError:
         se = np.full(5, np.nan)
     return {"K": K, "T": T, "delta_r": dr, "r0": r0, "psi0": ps0, "K_se": se[0], "T_se": se[1],
-            "delta_r_se": se[2], "rms": math.sqrt(float(res.fun @ res.fun) / n), "nfev": res.nfev + len(vals),
-            "success": bool(res.success) and T > 0 and K > 0, "message": res.message, "n": n}
+            "delta_r_se": se[2], "rms": math.sqrt(sse / n), "nfev": nev + n_prof[0],
+            "success": bool(conv) and T > 0 and K > 0, "message": msg, "n": n}
 
 
 def _output_error(frame, det, vessel, T_start):
@@ -295,7 +467,7 @@ def identify_trial(frame: pd.DataFrame, detection, vessel: Vessel | None) -> lis
         return [_row(m, vessel, status="not_applicable", reason=why) for m in METHODS]
     ch = detection.characteristics
     rq, q = _quick(ch, vessel)
-    rm = _match(ch, q, vessel, detection.periods)
-    T_start = rm["T"] or rq["T"]
-    ro = _output_error(frame, detection, vessel, T_start)
+    ro = _output_error(frame, detection, vessel, rq["T"])
+    start = (ro["K"], ro["T"], ro["delta_r"]) if ro["status"] == "ok" else None
+    rm = _match(ch, q, vessel, detection.periods, start)
     return [rq, rm, ro]

@@ -300,6 +300,40 @@ def _seg(K, T, y0, r0, u0, b, t):
     return y, r
 
 
+def _increasing_root(fd, lo, hi, x0, xtol=1e-12):
+    """Root of an increasing function with ``fd(x) -> (f, f')``, f(lo) < 0 (and f(hi) > 0
+    when ``hi`` is finite; ``hi = inf``: the bracket is extended by doubling).
+
+    Newton's method safeguarded by the bracket (bisection whenever a Newton step leaves it
+    or f' <= 0): quadratic convergence, about 4-6 evaluations from a rough start instead of
+    the 15-25 of bracketing + Brent. Stops when the step is below ``xtol`` (absolute) or
+    4 ulp (relative)."""
+    a, b = lo, hi
+    x = x0 if lo < x0 < hi else (0.5 * (lo + hi) if math.isfinite(hi) else lo + 1.0)
+    span = max(x - lo, 1.0)
+    for _ in range(200):
+        f, fp = fd(x)
+        if f < 0.0:
+            a = x
+        elif f > 0.0:
+            b = x
+        else:
+            return x
+        xn = x - f / fp if fp > 0.0 else math.nan
+        if not (a < xn < b):
+            if math.isfinite(b):
+                xn = 0.5 * (a + b)
+            else:
+                span *= 2.0
+                xn = a + span
+                if xn > 1e6:
+                    raise ValueError("no root below 1e6")
+        if abs(xn - x) <= xtol + 4e-16 * abs(x) or (math.isfinite(b) and b - a <= xtol):
+            return xn
+        x = xn
+    return x
+
+
 def event_zigzag(K: float, T: float, delta_r_deg: float, rudder_deg: float, trigger_deg: float,
                  rate_deg_s: float, n_executes: int = 7, first_side: int = 1,
                  rudder_center_deg: float = 0.0, delays_s=None) -> EventZigzag:
@@ -321,7 +355,9 @@ def event_zigzag(K: float, T: float, delta_r_deg: float, rudder_deg: float, trig
     -----
     Straight approach (y = 0, r = 0, rudder at delta_r); between events the rudder
     is linear in time, so heading and rate are closed-form (:func:`_seg`); trigger
-    crossings and extremes are bracketed and solved with Brent's method. Same
+    crossings and extremes are solved by Newton's method on those closed forms with
+    their analytic derivatives (the heading's derivative is the rate, the rate's is
+    (K u - r)/T), safeguarded by a bracket. Same
     procedure as pipeline.physics.zigzag.simulate_zigzag with zero helmsman delay.
     """
     y, r, t0 = 0.0, 0.0, 0.0
@@ -329,6 +365,7 @@ def event_zigzag(K: float, T: float, delta_r_deg: float, rudder_deg: float, trig
     side = first_side
     ex, cr = [], []
     xs, xv = [np.nan], [np.nan]
+    sc_prev = 0.0
     for i in range(n_executes):
         target = rudder_center_deg + side * rudder_deg
         ex.append(t0)
@@ -341,7 +378,11 @@ def event_zigzag(K: float, T: float, delta_r_deg: float, rudder_deg: float, trig
         # extreme after this execute (the ship still turns towards -side before)
         if i >= 1:
             if tau > 0 and np.sign(r) != np.sign(r1) and r != 0:
-                te = brentq(lambda s: _seg(K, T, y, r, u0, b, s)[1], 0.0, tau, xtol=1e-12)
+                def g(s, y=y, r=r, u0=u0, b=b):  # side * r and its derivative on the ramp
+                    rr = _seg(K, T, y, r, u0, b, s)[1]
+                    return side * rr, side * (K * (u0 + b * s) - rr) / T
+
+                te = _increasing_root(g, 0.0, tau, 0.5 * tau)
                 ye = _seg(K, T, y, r, u0, b, te)[0]
             else:
                 A = r1 - K * uc
@@ -357,25 +398,27 @@ def event_zigzag(K: float, T: float, delta_r_deg: float, rudder_deg: float, trig
         else:
             te = 0.0
 
-        def f(s):
-            if s <= tau:
-                yy = _seg(K, T, y, r, u0, b, s)[0]
-            else:
-                yy = _seg(K, T, y1, r1, uc, 0.0, s - tau)[0]
-            return side * yy - trigger_deg
+        def f(s, y=y, r=r, u0=u0, b=b, y1=y1, r1=r1, uc=uc, tau=tau):
+            """side * y - trigger and its derivative side * r (heading is C1 at the ramp end)."""
+            yy, rr = _seg(K, T, y, r, u0, b, s) if s <= tau else _seg(K, T, y1, r1, uc, 0.0, s - tau)
+            return side * yy - trigger_deg, side * rr
 
         lo = max(te, 0.0)
-        if f(lo) >= 0:  # already beyond the trigger at the extreme: degenerate
+        f_lo = f(lo)[0]
+        if f_lo >= 0:  # already beyond the trigger at the extreme: degenerate
             raise ValueError("Parameter `trigger_deg`: heading extreme beyond the next trigger")
-        step = max(T, tau, 1.0)
-        hi = lo + step
-        while f(hi) < 0:
-            lo, hi = hi, hi + step
-            step *= 2.0
-            if hi > 1e6:
-                raise ValueError("Parameter `trigger_deg`: heading never reaches the trigger")
-        sc = brentq(f, lo, hi, xtol=1e-12, rtol=1e-14)
+        # start where the steady turning rate K |u| would reach the trigger (the rate is
+        # still building up, so the root lies beyond; Newton then converges from the right)
+        r_ss = side * K * uc
+        x0 = lo + (-f_lo / r_ss if r_ss > 0 else max(T, tau, 1.0))
+        if i >= 2 and sc_prev > lo:  # past the transient the half cycles repeat: a closer start
+            x0 = sc_prev
+        try:
+            sc = _increasing_root(f, lo, math.inf, x0)
+        except ValueError:
+            raise ValueError("Parameter `trigger_deg`: heading never reaches the trigger") from None
         cr.append(t0 + sc)
+        sc_prev = sc
         if delays_s is not None and i + 1 < n_executes:
             sc += max(float(delays_s[i + 1]), 0.0)
         if sc <= tau:
