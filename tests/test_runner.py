@@ -21,6 +21,10 @@ from pipeline.errors import RunLockedError
 from pipeline.lock import RunLock
 
 REPO = Path(__file__).resolve().parents[1]
+# Across processes the same code on the same input can differ in the last bits:
+# numpy's SIMD summation depends on array alignment in memory. Rows, keys, texts
+# and integers must be identical; floats may differ at round-off level only.
+FLOAT_RTOL = 1e-9
 
 
 def _run(archive, out, **kw):
@@ -127,14 +131,14 @@ def test_dask_local_cluster_gives_the_same_tables(archive, reference, tmp_path):
     out_ref, _, snap_ref = reference
     out = tmp_path / "dask"
     _run(archive, out, executor="dask", workers=2)
-    assert_same_tables(snap_ref, snapshot(out))
+    assert_same_tables(snap_ref, snapshot(out), rtol=FLOAT_RTOL)
 
 
 def test_local_process_pool_gives_the_same_tables(archive, reference, tmp_path):
     out_ref, _, snap_ref = reference
     out = tmp_path / "local"
     _run(archive, out, executor="local", workers=2, batch_size=1)
-    assert_same_tables(snap_ref, snapshot(out))
+    assert_same_tables(snap_ref, snapshot(out), rtol=FLOAT_RTOL)
 
 
 def test_sigkill_at_random_moments_then_rerun_gives_the_same_tables(archive, reference, tmp_path):
@@ -157,7 +161,7 @@ def test_sigkill_at_random_moments_then_rerun_gives_the_same_tables(archive, ref
     assert kills >= 5, "the run finished before it could be killed: raise the archive size"
     done = subprocess.run(cmd, cwd=REPO, env=env, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
-    assert_same_tables(snap_ref, snapshot(out))
+    assert_same_tables(snap_ref, snapshot(out), rtol=FLOAT_RTOL)
     leftovers = [p for p in out.rglob("*") if ".tmp" in p.name]
     assert not leftovers
     for p in out.rglob("*.parquet"):
