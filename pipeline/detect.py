@@ -149,21 +149,33 @@ def _extreme(t, ys, lo, hi, band, smooth_n):
     yy = v[a:b + 1]
     tc = t[sel[k]]
     deg = 3 if yy.size >= 6 else 2
-    p = np.polyfit(tt - tc, yy, deg)
-    grid = np.linspace(tt[0] - tc, tt[-1] - tc, 401)
-    val = np.polyval(p, grid)
-    j = int(np.argmax(val))
-    if deg == 3:  # polish with the cubic's stationary point
-        dp = np.polyder(p)
-        roots = np.roots(dp)
-        roots = roots[np.isreal(roots)].real
-        roots = roots[(roots >= grid[0]) & (roots <= grid[-1])]
-        if roots.size:
-            cand = np.concatenate([roots, [grid[j]]])
-            vals = np.polyval(p, cand)
-            j2 = int(np.argmax(vals))
-            return float(tc + cand[j2]), float(vals[j2])
-    return float(tc + grid[j]), float(val[j])
+    # least squares in x = (t - tc) / w (w the half-width: a well-conditioned Vandermonde)
+    w = float(max(tc - tt[0], tt[-1] - tc))
+    x = (tt - tc) / w
+    c = np.linalg.lstsq(np.vander(x, deg + 1, increasing=True), yy, rcond=None)[0]
+    # the maximum of a polynomial on [x0, x1] is at an end or at a stationary point
+    cand = [x[0], x[-1], *_stationary_points(c)]
+    cand = np.array([z for z in cand if x[0] <= z <= x[-1]])
+    vals = np.polynomial.polynomial.polyval(cand, c)
+    j = int(np.argmax(vals))
+    return float(tc + w * cand[j]), float(vals[j])
+
+
+def _stationary_points(c):
+    """Real roots of the derivative of c[0] + c[1] x + c[2] x^2 (+ c[3] x^3)."""
+    if c.size == 3:
+        return [-c[1] / (2.0 * c[2])] if c[2] != 0 else []
+    qa, qb, qc = 3.0 * c[3], 2.0 * c[2], c[1]     # qa x^2 + qb x + qc = 0
+    if abs(qa) <= 1e-12 * (abs(qb) + abs(qc)):
+        return [-qc / qb] if qb != 0 else []
+    disc = qb * qb - 4.0 * qa * qc
+    if disc < 0:
+        return []
+    q = -0.5 * (qb + math.copysign(math.sqrt(disc), qb))  # stable form (no cancellation)
+    roots = [q / qa]
+    if q != 0:
+        roots.append(qc / q)
+    return roots
 
 
 def _nominal(value, what):
@@ -206,7 +218,7 @@ class _Ramps:
 
 
 def _find_ramps(t, d) -> _Ramps | None:
-    hi, lo = np.percentile(d, 95), np.percentile(d, 5)
+    lo, hi = np.percentile(d, (5, 95))
     center, amp = 0.5 * (hi + lo), 0.5 * (hi - lo)
     if amp < 2.0:
         return None

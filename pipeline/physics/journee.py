@@ -117,8 +117,9 @@ def invert_amplitude(ya0_over_da, a=1.0):
     Notes
     -----
     Parametrised by x = t2/T: K T = 2a / (x - 2 tanh(x/2)) and y_a0/d_a = a + K T (I - ln(1+I))
-    both decrease monotonically with x, so x is found by Brent's method (scalar) or a
-    vectorised bisection on ln x (arrays), to machine precision.
+    both decrease monotonically with x, so x is found by a bracketed Newton method on
+    ln(y_a0/d_a - a) against ln x (scalar; :func:`_log_excess`) or a vectorised
+    bisection on ln x (arrays), to machine precision.
     """
     y = np.asarray(ya0_over_da, dtype=float)
     a = float(a)
@@ -126,9 +127,8 @@ def invert_amplitude(ya0_over_da, a=1.0):
         yv = float(y)
         if not (math.isfinite(yv) and _ya_of_x(_X_HI, a) < yv < _ya_of_x(_X_LO, a)):
             return np.float64(np.nan), np.float64(np.nan)
-        x = brentq(lambda s: _ya_of_x(math.exp(s), a) - yv, math.log(_X_LO), math.log(_X_HI),
-                   xtol=1e-15, rtol=1e-15, maxiter=200)
-        x = math.exp(x)
+        x = math.exp(_increasing_root(lambda s: _log_excess(s, a, yv), math.log(_X_LO),
+                                      math.log(_X_HI), math.log(3.0 * a / (yv - a)), xtol=1e-15))
         return np.float64(_kt_of_x(x, a)), np.float64(math.tanh(0.5 * x))
     lo = np.full(y.shape, math.log(_X_LO))
     hi = np.full(y.shape, math.log(_X_HI))
@@ -158,6 +158,24 @@ def _kt_of_x(x: float, a: float) -> float:
 def _ya_of_x(x: float, a: float) -> float:
     I = math.tanh(0.5 * x)
     return a + _kt_of_x(x, a) * (I - math.log1p(I))
+
+
+def _log_excess(s: float, a: float, yv: float) -> tuple[float, float]:
+    """ln(yv - a) - ln(y_a0/d_a(x) - a) at x = e^s and its derivative in s (increasing).
+
+    y_a0/d_a - a behaves as 3a/x for small x and 2a(1 - ln 2)/x for large x, so in
+    (ln x, ln(y - a)) the relation is almost a line of slope -1: Newton converges in a
+    few steps from x = 3a/(yv - a)."""
+    x = math.exp(s)
+    I = math.tanh(0.5 * x)
+    D = x - 2.0 * I                      # K T = 2a / D
+    G = I - math.log1p(I)                # y - a = K T G
+    dI = 0.5 * (1.0 - I * I)
+    dD = I * I
+    dG = dI * I / (1.0 + I)
+    ex = 2.0 * a * G / D
+    dlog = x * (dG / G - dD / D)        # d ln(y - a) / d ln x
+    return math.log(yv - a) - math.log(ex), -dlog
 
 
 # --------------------------------------------------------------------------- quick method
