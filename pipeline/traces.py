@@ -16,7 +16,7 @@ come from the frame also on ``utc`` when ``timestamp`` is complete):
 ``heading/<model>``        simulated heading [deg] of each simulation
 ``heading/trigger_plus``   psi0 + trigger [deg] (2 rows: first, last t)
 ``heading/trigger_minus``  psi0 - trigger [deg]
-``heading/overshoot``      markers at each period's t_max_s (measured heading)
+``heading/overshoot``      markers at each heading extreme (t_max_s or detect's t_extreme_s)
 ``rudder/measured``        rudder_deg [deg], + = bow to starboard
 ``rudder/execute``         markers at each period's t_execute_s (measured rudder)
 ``yaw_rate/measured``      yaw_rate_deg_s [deg/s]
@@ -315,7 +315,7 @@ def _log_detection(rec, rr, frame, t, heading, utc, detection):
         t_exec.sort()
         _send_markers(rec, rr, "rudder/execute", t_exec, np.interp(t_exec, t, _col(frame, "rudder_deg")),
                       _interp_utc(utc, t, t_exec), name="execute", color=(255, 64, 129), marker="diamond")
-    t_max = np.array([v for p in periods if (v := _finite(p.get("t_max_s"))) is not None])
+    t_max = np.array([v for p in periods if (v := _finite(p.get("t_max_s", p.get("t_extreme_s")))) is not None])
     if t_max.size:
         t_max.sort()
         _send_markers(rec, rr, "heading/overshoot", t_max, np.interp(t_max, t, heading),
@@ -388,7 +388,7 @@ def _properties_markdown(vessel, trial_id, frame, detection, kt_rows, sims, gap,
                         ("kind", "rudder_nominal_deg", "trigger_nominal_deg", "first_side", "psi0_deg")) + [""]
         periods = list(getattr(detection, "periods", None) or [])
         if periods:
-            cols = [c for c in ("reversal", "t_execute_s", "t_trigger_s", "t_max_s", "y_max_deg",
+            cols = [c for c in ("reversal", "t_execute_s", "t_trigger_s", "t_max_s", "t_extreme_s", "y_max_deg",
                                 "overshoot_deg") if any(c in p for p in periods)]
             md += ["### Periods", ""] + _rows_table(periods, cols) + [""]
         warns = list(getattr(detection, "warnings", None) or [])
