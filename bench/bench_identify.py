@@ -77,7 +77,18 @@ def main(repeat: int = 20) -> dict:
         times["detect"].append(t1 - t0); times["identify"].append(t2 - t1); times["total"].append(t2 - t0)
     best = {k: 1e3 * min(v) for k, v in times.items()}
     by = {r["method"]: r for r in rows}
-    # output_error alone, for the ratio
+    # per stage, in the order identify_trial runs them (quick -> output_error -> exact_match)
+    from pipeline import identify as ident
+    ch = det.characteristics
+    stage = {"journee_quick": [], "output_error": [], "exact_match": []}
+    for _ in range(repeat):
+        a = time.perf_counter(); rq, q = ident._quick(ch, vessel)
+        b = time.perf_counter(); ro = ident._output_error(frame, det, vessel, rq["T"])
+        c = time.perf_counter(); ident._match(ch, q, vessel, det.periods, (ro["K"], ro["T"], ro["delta_r"]))
+        e = time.perf_counter()
+        stage["journee_quick"].append(b - a); stage["output_error"].append(c - b); stage["exact_match"].append(e - c)
+    best_stage = {k: 1e3 * min(v) for k, v in stage.items()}
+    # output_error alone without a start (profile search over T first), for the ratio
     from pipeline.identify import output_error_fit
     ts = []
     for _ in range(repeat):
@@ -91,7 +102,8 @@ def main(repeat: int = 20) -> dict:
     t_user = time.perf_counter() - a
     out = {
         "n_samples": len(frame), "ms_detect": best["detect"], "ms_identify": best["identify"],
-        "ms_total": best["total"], "ms_output_error": 1e3 * t_oe, "s_user_solve_ivp": t_user,
+        "ms_total": best["total"], **{f"ms_{k}": v for k, v in best_stage.items()},
+        "ms_output_error_no_start": 1e3 * t_oe, "s_user_solve_ivp": t_user,
         "ratio_user_over_ours": t_user / t_oe, "user_nfev": nfev,
         "err_ours_K_pct": 100 * (oe["K"] / TRUTH["K"] - 1), "err_ours_T_pct": 100 * (oe["T"] / TRUTH["T"] - 1),
         "err_ours_dr_deg": oe["delta_r"] - TRUTH["delta_r"],
@@ -104,7 +116,8 @@ def main(repeat: int = 20) -> dict:
     print(f"15-min 10 Hz trial ({len(frame)} samples), best of {repeat}, one core:")
     print(f"  detect {best['detect']:.1f} ms + identify (3 methods) {best['identify']:.1f} ms = {best['total']:.1f} ms"
           f"  (target <= 20 ms)")
-    print(f"  output_error alone {1e3 * t_oe:.1f} ms; solve_ivp + least_squares {t_user:.2f} s "
+    print("  per stage: " + ", ".join(f"{k} {v:.1f} ms" for k, v in best_stage.items()))
+    print(f"  output_error alone (no start: profile search) {1e3 * t_oe:.1f} ms; solve_ivp + least_squares {t_user:.2f} s "
           f"({nfev} evaluations): ratio {t_user / t_oe:.0f}x")
     print(f"  errors vs truth  ours: K {out['err_ours_K_pct']:+.3f} %  T {out['err_ours_T_pct']:+.3f} %  "
           f"dr {out['err_ours_dr_deg']:+.4f} deg")
