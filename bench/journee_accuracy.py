@@ -1,7 +1,9 @@
 """Map journee_quick's (and exact_match's) error against truth over the grid of the
 accuracy tests (K in [0.02, 0.3] 1/s, T in [5, 150] s, 10/10 and 20/20 at 2.32 deg/s,
 noise-free 10 Hz simulate_zigzag trials through detect + identify) and write
-docs/journee_accuracy.md.
+docs/journee_accuracy.md; with the MARIN KVLCC2 runs present, add the table of
+output_error fits of those runs over fit windows and constraints (the "10" run
+finding, tests/test_identify.py::test_marin_output_error_indices).
 
 Run: ``.venv/bin/python -m bench.journee_accuracy``.
 """
@@ -10,17 +12,23 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import math
+
 import numpy as np
 import pandas as pd
+from scipy.optimize import minimize_scalar
 
 from pipeline.detect import detect_trial
-from pipeline.identify import identify_trial
+from pipeline.identify import _UnitResponses, identify_trial
 from pipeline.physics.zigzag import LinearNomoto, simulate_zigzag
 from pipeline.vessel import TrialMeta, Vessel
 
 KS = (0.02, 0.04, 0.08, 0.15, 0.3)
 TS = (5.0, 10.0, 20.0, 50.0, 100.0, 150.0)
 OUT = Path(__file__).resolve().parents[1] / "docs" / "journee_accuracy.md"
+MARIN = Path(__file__).resolve().parents[2] / "shared" / "data" / "kvlcc2_marin"
+# ../shared/data/kvlcc2_marin/README.md: ranges of first-order fits by someone else (window unknown)
+MARIN_RANGES = {10: ((3.0, 4.4), (6.5, 9.5)), 20: ((1.1, 1.2), (2.2, 2.4))}
 
 
 def run() -> pd.DataFrame:
@@ -88,9 +96,115 @@ def write(df: pd.DataFrame, path: Path = OUT) -> None:
     path.write_text("\n".join(lines))
 
 
+# ----------------------------------------------------------------------------- MARIN KVLCC2
+def _fit(t, d, psi, r0=None, dr=None):
+    """First-order output-error fit (exact FOH responses, variable projection on T) with r0
+    [deg/s] and/or delta_r [deg] optionally fixed. Returns K [1/s], T [s], delta_r, r0, rms."""
+    tau = t - t[0]
+    resp = _UnitResponses(tau, d)
+
+    def solve(T):
+        a0, a1, a2, _ = resp.basis(T)
+        y = psi - (0.0 if r0 is None else r0 * a2)
+        cols = ([a0, -a1] if dr is None else [a0 - dr * a1]) + ([a2] if r0 is None else []) + [np.ones_like(tau)]
+        A = np.column_stack(cols)
+        c, *_ = np.linalg.lstsq(A, y, rcond=None)
+        e = A @ c - y
+        return float(e @ e), c
+
+    grid = np.linspace(math.log(1.0), math.log(3000.0), 80)
+    j = int(np.argmin([solve(math.exp(g))[0] for g in grid]))
+    T = math.exp(minimize_scalar(lambda g: solve(math.exp(g))[0], method="bounded",
+                                 bounds=(grid[max(j - 1, 0)], grid[min(j + 1, grid.size - 1)]),
+                                 options={"xatol": 1e-7}).x)
+    sse, c = solve(T)
+    K = c[0]
+    return K, T, (c[1] / K if dr is None else dr), (c[2] if r0 is None else r0), math.sqrt(sse / t.size)
+
+
+def marin_fits() -> pd.DataFrame | None:
+    """output_error variants on the four MARIN runs: fit window x which of r0, delta_r are
+    free (fixed values: the measured yaw rate at the window start; the approach rudder,
+    which holds the straight approach course)."""
+    if not MARIN.is_dir():
+        return None
+    L, U = 320.0, 7.98  # README: Lpp, approach speed (full scale)
+    v = Vessel(id="kvlcc2", name="KVLCC2", hull_form="tanker", lpp_m=L, beam_m=58.0, draught_m=20.8,
+               block_coefficient=0.81, speed_kn=U / (1852 / 3600), rudder_area_m2=112.6)
+    rows = []
+    for name in ("10", "-10", "20", "-20"):
+        a = np.loadtxt(MARIN / f"MARIN_FREE_KVLCC2_zz_{name}_m.dat", skiprows=3)
+        t, psi, d, r = np.arange(a.shape[0]) * 0.1353, a[:, 4], -a[:, 9], a[:, 8]
+        f = pd.DataFrame({"t": t, "heading_deg": psi, "rudder_deg": d})
+        det = detect_trial(f, v, TrialMeta())
+        ch = det.characteristics
+        te = [p["t_execute_s"] for p in det.periods]
+        tx = [p["t_extreme_s"] for p in det.periods if p["t_extreme_s"] is not None]
+        windows = {"whole record": (t[0], t[-1]), "1st execute to last extreme": (te[0], tx[-1]),
+                   "1st to last execute": (te[0], te[-1])}
+        (klo, khi), (tlo, thi) = MARIN_RANGES[abs(int(name))]
+        for wname, (lo, hi) in windows.items():
+            sel = (t >= lo) & (t <= hi)
+            r0m = float(np.interp(lo, t, r))
+            for cname, kw in {"r0, dr free": {}, "r0 measured": {"r0": r0m},
+                              "dr = approach rudder": {"dr": ch["approach_rudder_deg"]}}.items():
+                K, T, dr, r0, rms = _fit(t[sel], d[sel], psi[sel], **kw)
+                Kp, Tp = K * L / U, T * U / L
+                rows.append({"run": name, "window": wname, "free": cname, "K_prime": Kp, "T_prime": Tp,
+                             "delta_r": dr, "r0": r0, "rms": rms, "n_executes": len(te),
+                             "approach_rudder": ch["approach_rudder_deg"],
+                             "in_range": bool(0.95 * klo <= Kp <= 1.05 * khi and 0.95 * tlo <= Tp <= 1.05 * thi)})
+    return pd.DataFrame(rows)
+
+
+def marin_lines(m: pd.DataFrame) -> list[str]:
+    lines = ["# MARIN KVLCC2: first-order output_error fits over windows and constraints", "",
+             "The data README gives K' 3.0-4.4, T' 6.5-9.5 (10 deg runs) and K' 1.1-1.2, T' 2.2-2.4",
+             "(20 deg runs) from first-order Nomoto fits whose window is not stated. Below: the",
+             "same first-order model fitted (exact FOH, measured rudder in) over three windows,",
+             "with r0 and delta_r free, r0 fixed at the measured yaw rate at the window start,",
+             "or delta_r fixed at the approach rudder (which holds the straight approach course:",
+             "the neutral rudder angle by its definition). `in` = inside the README range +-5 %.",
+             "The pipeline's output_error is the first row of each run (whole record from 60 s",
+             "before the first execute, r0 and delta_r free).", "",
+             "| run | window | fixed | K' | T' | delta_r [deg] | r0 [deg/s] | rms [deg] | range |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for row in m.itertuples():
+        lines.append(f"| {row.run} | {row.window} | {row.free} | {row.K_prime:.2f} | {row.T_prime:.2f} | "
+                     f"{row.delta_r:+.2f} | {row.r0:+.3f} | {row.rms:.2f} | {'in' if row.in_range else 'out'} |")
+    app = m.groupby("run").approach_rudder.first()
+    nex = m.groupby("run").n_executes.first()
+    per_choice = m.groupby(["window", "free"]).in_range.sum()
+    best = int(per_choice.max())
+    best_at = "; ".join(f"{w}, {c}" for (w, c), n in per_choice.items() if n == best)
+    lines += ["", "Findings:", "",
+              f"- The 10 deg records hold only {nex['10']} and {nex['-10']} rudder executes (no complete",
+              "  zigzag period: journee_quick and exact_match are not applicable); the 20 deg ones",
+              f"  {nex['20']} and {nex['-20']}.",
+              f"- The approach rudder is {app['10']:+.2f} / {app['-10']:+.2f} deg on the 10 deg runs (README:",
+              "  about -0.8 deg in MARIN's sign). With r0 and delta_r free, the whole-record fit of",
+              f"  the \"10\" run puts delta_r at {m.iloc[0].delta_r:+.2f} deg (the opposite sign of the",
+              f"  approach rudder) and the initial yaw rate at {m.iloc[0].r0:+.3f} deg/s although the",
+              "  approach is straight: the free initial conditions absorb misfit. Holding either at",
+              "  its measured value moves K' of that run by a factor 3-5.",
+              f"- No single choice of window and constraints puts all four runs in range: at best",
+              f"  {best} of 4 ({best_at}). The \"10\" run's K' spans "
+              f"{m[m.run == '10'].K_prime.min():.1f}-{m[m.run == '10'].K_prime.max():.1f} over these principled choices.",
+              "  The pipeline keeps the whole-record fit with free r0, delta_r (the one that",
+              "  does not depend on detected events) and reports the \"10\" run out of range",
+              "  (xfail in tests/test_identify.py): a real finding, not a bug. The 10 deg runs",
+              "  are not first-order at this amplitude (the 20 deg runs give K' three times",
+              "  smaller: README), and 1.5 zigzag cycles do not determine K and T when the model",
+              "  is wrong; the formal standard errors (about 1 %) do not cover this.", ""]
+    return lines
+
+
 def main():
     df = run()
     write(df)
+    m = marin_fits()
+    if m is not None:
+        OUT.write_text(OUT.read_text() + "\n" + "\n".join(marin_lines(m)))
     print(OUT.read_text())
     return df
 

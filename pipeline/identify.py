@@ -22,6 +22,16 @@ DESIGN.md §5 (K > 0). Rows for the ``kt_estimates`` table, one per method:
    analytic Jacobian (central difference in T on the exact, smooth
    discretisation). Standard errors from sigma^2 (J^T J)^-1.
 
+   Fit window: from 60 s before the first execute (the straight approach, which
+   carries the neutral-rudder-angle information) to the end of the record, with
+   delta_r and r0 free. The window does not depend on detected events, and on
+   the MARIN KVLCC2 runs it is the best of the choices examined (windows ending
+   at the last execute or at the extreme after it; r0 fixed at the measured yaw
+   rate; delta_r fixed at the approach rudder): 3 of 4 runs within the data
+   README's ranges, none of the choices reaching 4 (docs/journee_accuracy.md).
+   The "10" run stays out (K' 2.5 vs 3.0-4.4): its 3 executes do not determine
+   a first-order model the ship does not follow.
+
 Order: 1, then 3 (from 1's T), then 2 (from 3's result). Each start only
 speeds up the convergence to the same solution (the realistic and noise-free
 test sets give the same K, T to 1e-7 as the earlier order 1 -> 2 -> 3).

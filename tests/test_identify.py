@@ -123,9 +123,10 @@ MARIN_RANGES = {10: ((3.0, 4.4), (6.5, 9.5)), 20: ((1.1, 1.2), (2.2, 2.4))}
 @pytest.mark.skipif(not MARIN.is_dir(), reason="MARIN KVLCC2 data not present")
 @pytest.mark.parametrize("name", [
     pytest.param("10", marks=pytest.mark.xfail(strict=True, reason=(
-        "whole-record first-order fit gives K'=2.5, T'=5.4 (rms 0.7 deg): the ship is not "
-        "first-order and this run's estimate depends on the fit window (to the last execute: "
-        "K'=4.7, T'=8.6); reported to the lead"))),
+        "whole-record first-order fit gives K'=2.53, T'=5.44 (rms 0.72 deg, delta_r -0.95 deg "
+        "against a +0.82 deg approach rudder): only 3 executes, the ship is not first-order at "
+        "10 deg, and K' spans 2.5-12.6 over principled windows/constraints; none puts all four "
+        "runs in range (docs/journee_accuracy.md, MARIN section)"))),
     "-10", "20", "-20"])
 def test_marin_output_error_indices(name):
     """(f) output_error K', T' inside the README's ranges."""
