@@ -115,3 +115,34 @@ def test_charts_command_writes_pngs_and_the_duckdb_table(tmp_path):
     con.close()
     assert n == len(table) > 0
     assert abs(c1_small - 4.0) < 0.1  # Journée (1970) §6: C1 ≈ 4 + 0.25 K T -> 4 as K T -> 0
+
+
+def test_simulate_then_run_recovers_the_true_indices(tmp_path):
+    """`seatrial simulate` writes an archive that `seatrial run` ingests completely; the
+    output-error K of each linear zigzag is the simulator's truth (forward model)."""
+    import duckdb
+
+    from pipeline.simulate import simulate_fleet
+
+    arch = tmp_path / "fleet"
+    res = runner.invoke(app, ["simulate", str(arch), "--vessels", "2", "--trials", "3", "--seed", "4",
+                              "--rate-hz", "2"])
+    assert res.exit_code == 0, res.stderr
+    assert "wrote 6 trials of 2 vessels" in res.stdout
+    truth = {r["trial_id"]: r for r in simulate_fleet(tmp_path / "again", 2, 3, 4, rate_hz=2.0)}
+    assert len(truth) == 6
+    res = runner.invoke(app, ["run", str(arch), "--out", str(tmp_path / "o"), "--no-progress",
+                              "--executor", "serial", "--no-gaps", "--traces", "none"])
+    assert res.exit_code == 0, res.stderr
+    con = duckdb.connect(str(tmp_path / "o" / "fleet.duckdb"), read_only=True)
+    assert con.execute("SELECT count(*) FROM files WHERE status = 'rejected'").fetchone()[0] == 0
+    assert con.execute("SELECT count(*) FROM trials").fetchone()[0] == 6
+    kt = con.execute("SELECT trial_id, K, T FROM kt_estimates WHERE method = 'output_error' "
+                     "AND status = 'ok'").fetchall()
+    con.close()
+    linear = [(tid, K, T) for tid, K, T in kt if truth[tid].get("effect") in (None, "", "none")]
+    assert len(linear) >= 3  # vessel v0001 is a plain first-order ship with this seed
+    for tid, K, T in linear:
+        # realistic noise, delays and quantisation: issue #3 (c) bound of 0.5 %
+        assert K == pytest.approx(truth[tid]["K"], rel=5e-3), tid
+        assert T == pytest.approx(truth[tid]["T"], rel=5e-3), tid
