@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.optimize import least_squares
+from scipy.signal import lfilter
 
 from pipeline.errors import IdentificationError
 from pipeline.physics import effects as fx
@@ -43,9 +44,9 @@ from pipeline.physics.nomoto import simulate_heading
 BIC_THRESHOLD = -10.0
 MIN_RSS_REDUCTION = 0.05  # below this a "significant" step is fitting quantisation structure (measured)
 MAX_STEPS = 4
+MAX_RK4_SUB = 16  # RK4 sub-steps per fit cell (bounds the cost of a very stiff cubic)
 TIE_BIC = 10.0  # dBIC difference below which two candidates are indistinguishable
-FIT_DT_MIN_S = 0.5  # the fit grid is at least this coarse [s]
-FIT_MAX_SAMPLES = 800  # per trial (subsampled beyond)
+FIT_DT_S = 1.0  # fit grid [s]: heading dynamics with T >= 10 s need no more; gaps are validated at the logged rate
 
 
 @dataclass(frozen=True)
@@ -71,18 +72,21 @@ class GapReport:
 @dataclass
 class _Trial:
     trial_id: str
-    t: np.ndarray  # uniform [s] from 0
-    rudder: np.ndarray  # [deg]
-    heading: np.ndarray  # [deg]
-    speed: np.ndarray | None  # [m/s], smoothed
-    t_frame: np.ndarray  # frame instants on the same origin [s]
+    t: np.ndarray  # fit grid [s] from 0, step h (common to the vessel)
+    heading: np.ndarray  # [deg] at the grid nodes (interpolated)
+    ubar: np.ndarray  # rudder mean over each grid cell [deg] (n - 1)
+    t_raw: np.ndarray  # valid logged instants [s] on the same origin
+    rudder_raw: np.ndarray  # [deg]
+    heading_raw: np.ndarray  # [deg]
+    speed_cells: np.ndarray | None  # smoothed speed per cell / speed at the start [-]
+    speed_varies: bool  # the measured speed changes by more than its noise
+    t_frame: np.ndarray  # all frame instants on the same origin [s]
     amp_deg: float
     trigger_deg: float
     first_side: int
     r0_guess: float
-    r0_measured: bool  # the logged yaw rate at the start fixes r0 (straight approach)
     psi0: float
-    hc_start: np.ndarray  # index of each half-cycle start (rudder reversal)
+    hc_start: np.ndarray  # index into t_raw of each half-cycle start (rudder reversal)
     hc_side: np.ndarray  # +1 starboard / -1 port rudder in that half-cycle
 
     @property
@@ -90,7 +94,57 @@ class _Trial:
         return self.t.size
 
 
-def _prepare(trial_id: str, frame, detection) -> _Trial:
+def _half_cycles(rudder: np.ndarray, amp: float) -> tuple[np.ndarray, np.ndarray]:
+    """Half-cycle starts (where the rudder starts moving to the new side) and sides."""
+    side = np.zeros(rudder.size, dtype=int)
+    side[rudder > 0.5 * amp] = 1
+    side[rudder < -0.5 * amp] = -1
+    idx = np.where(side != 0, np.arange(side.size), 0)
+    np.maximum.accumulate(idx, out=idx)
+    filled = side[idx]  # last non-zero side carried forward (0 before the first)
+    change = np.nonzero((filled[1:] != filled[:-1]) & (filled[1:] != 0))[0] + 1
+    starts = []
+    for k in change:
+        j = k
+        while j > 0 and (rudder[j - 1] - rudder[j]) * filled[k] < 0 and abs(rudder[j - 1]) < 1.5 * amp:
+            j -= 1
+        starts.append(j)
+    hc_side = filled[change] if change.size else np.zeros(0, dtype=int)
+    return np.asarray(starts, dtype=int), hc_side
+
+
+def _speed_on_cells(tr_raw, s_raw, t_nodes) -> tuple[np.ndarray | None, bool]:
+    """Smoothed speed per cell over the speed at the start, and whether it varies.
+
+    The speed "varies" when the range (5-95 %) of its 30 s running mean exceeds
+    both 1 % of the speed and 6 times the noise left in that mean (noise from the
+    sample-to-sample differences). A constant speed with SOG noise fails this, so
+    speed loss (which rescales K and T with the measured speed) is never fitted
+    to noise.
+    """
+    fin = np.isfinite(s_raw) & (s_raw > 0.1)
+    if fin.mean() <= 0.8 or fin.sum() < 10:
+        return None, False
+    ts, ss = tr_raw[fin], s_raw[fin]
+    noise = float(np.std(np.diff(ss)) / math.sqrt(2.0))
+    dt = float(np.median(np.diff(ts)))
+    w = max(1, int(round(30.0 / dt)))
+    if w > 1 and ss.size > w:
+        c = np.concatenate([[0.0], np.cumsum(ss)])
+        run = (c[w:] - c[:-w]) / w
+    else:
+        run = ss
+    p5, p95 = np.percentile(run, [5, 95])
+    varies = bool(p95 - p5 > max(0.01 * np.median(ss), 6.0 * noise / math.sqrt(w)))
+    w4 = max(1, int(round(4.0 / dt)))  # 4 s moving average against SOG noise
+    if w4 > 1 and ss.size > w4:
+        pad = np.pad(ss, (w4 // 2, w4 - 1 - w4 // 2), mode="edge")
+        ss = np.convolve(pad, np.ones(w4) / w4, mode="valid")
+    cells = fx.cell_average(t_nodes, ts, ss)
+    return cells / cells[0], varies
+
+
+def _prepare(trial_id: str, frame, detection, h: float) -> _Trial:
     t_raw = np.asarray(frame["t"], dtype=float)
     psi_raw = np.asarray(frame["heading_deg"], dtype=float)
     d_raw = np.asarray(frame["rudder_deg"], dtype=float)
@@ -99,66 +153,44 @@ def _prepare(trial_id: str, frame, detection) -> _Trial:
         raise IdentificationError(f"{trial_id}: fewer than 20 valid heading/rudder samples")
     t0 = t_raw[ok][0]
     tr, pr, dr = t_raw[ok] - t0, psi_raw[ok], d_raw[ok]
-    duration = tr[-1]
-    h = max(float(np.median(np.diff(tr))), FIT_DT_MIN_S, duration / (FIT_MAX_SAMPLES - 1))
-    n = int(math.floor(duration / h)) + 1
+    n = int(math.floor(tr[-1] / h)) + 1
+    if n < 20:
+        raise IdentificationError(f"{trial_id}: record shorter than 20 fit intervals of {h:g} s")
     t = np.arange(n) * h
     heading = np.interp(t, tr, pr)
-    rudder = np.interp(t, tr, dr)
-    speed = None
+    ubar = fx.cell_average(t, tr, dr)
+    speed, varies = None, False
     if "speed_mps" in frame:
-        s_raw = np.asarray(frame["speed_mps"], dtype=float)[ok]
-        fin = np.isfinite(s_raw) & (s_raw > 0.1)
-        if fin.mean() > 0.8:
-            s = np.interp(t, tr[fin], s_raw[fin])
-            w = max(1, int(round(4.0 / h)))  # 4 s moving average (SOG noise)
-            if w > 1:
-                pad = np.pad(s, (w // 2, w - 1 - w // 2), mode="edge")
-                s = np.convolve(pad, np.ones(w) / w, mode="valid")
-            speed = s
+        speed, varies = _speed_on_cells(tr, np.asarray(frame["speed_mps"], dtype=float)[ok], t)
     r0 = 0.0
-    r0_measured = False
-    if "yaw_rate_deg_s" in frame and not bool(np.asarray(frame.get("yaw_rate_derived", [False]))[0]):
+    if "yaw_rate_deg_s" in frame:
         yr = np.asarray(frame["yaw_rate_deg_s"], dtype=float)[ok]
-        head = yr[tr <= tr[0] + 2.0]
+        head = yr[tr <= 2.0]
         if np.isfinite(head).any():
-            r0 = float(np.nanmean(head))
-            # r0_measured stays False: fixing r0 at a noisy logged yaw rate (0.01 deg/s noise,
-            # or wave-induced yaw rate) biases the heading by ~0.1 deg and names spurious
-            # effects (measured: 6/20 false positives). A free r0 leaves neutral rudder and
-            # heading drift nearly indistinguishable on 2-trial vessels (docs/model_gaps.md).
+            r0 = float(np.nanmean(head))  # only a start value: r0 is fitted per trial
     amp = getattr(detection, "rudder_nominal_deg", None)
     if amp is None or not np.isfinite(amp) or amp <= 0:
-        amp = float(np.round(np.percentile(np.abs(rudder), 95)))
+        amp = float(np.round(np.percentile(np.abs(dr), 95)))
     trig = getattr(detection, "trigger_nominal_deg", None)
     if trig is None or not np.isfinite(trig) or trig <= 0:
         trig = amp
-    # half-cycles from rudder sign changes (hysteresis at half the nominal angle)
-    side = np.zeros(n, dtype=int)
-    side[rudder > 0.5 * amp] = 1
-    side[rudder < -0.5 * amp] = -1
-    filled = side.copy()
-    for k in range(1, n):
-        if filled[k] == 0:
-            filled[k] = filled[k - 1]
-    change = np.nonzero((filled[1:] != filled[:-1]) & (filled[1:] != 0))[0] + 1
-    # a half-cycle starts where the rudder starts moving towards the new side
-    starts = []
-    for k in change:
-        j = k
-        while j > 0 and (rudder[j - 1] - rudder[j]) * filled[k] < 0 and abs(rudder[j - 1]) < 1.5 * amp:
-            j -= 1
-        starts.append(j)
-    hc_start = np.asarray(starts, dtype=int)
-    hc_side = filled[change] if change.size else np.zeros(0, dtype=int)
+    hc_start, hc_side = _half_cycles(dr, float(amp))
     fs = getattr(detection, "first_side", None)
     first_side = int(fs) if fs in (1, -1) else (int(hc_side[0]) if hc_side.size else 1)
     k_exec = int(hc_start[0]) if hc_start.size else 0
-    return _Trial(trial_id, t, rudder, heading, speed, t_raw - t0, float(amp), float(trig), first_side,
-                  r0, r0_measured, float(heading[k_exec]), hc_start, hc_side)
+    return _Trial(trial_id, t, heading, ubar, tr, dr, pr, speed, varies, t_raw - t0, float(amp),
+                  float(trig), first_side, r0, float(pr[k_exec]), hc_start, hc_side)
 
 
 # ----------------------------------------------------------------------------- model
+#
+# For given nonlinear parameters theta, the heading of every trial is
+#     psi_i = f_i(theta) + sum_j beta_j c_ij(theta)
+# with the linear parameters beta: per trial the heading offset, the initial yaw
+# rate r0 (for a dynamics core linear in its state), a drift, a wave sine/cosine;
+# shared by all trials the neutral rudder angle (linear core). Variable projection:
+# least_squares only sees theta; beta is solved exactly for each theta. Norrbin's
+# cubic core is nonlinear in r0 and delta_r, which then join theta.
 
 
 @dataclass(frozen=True)
@@ -171,6 +203,21 @@ class _Spec:
             names += [p.name for p in fx.EFFECTS[e].params]
         return names
 
+    @property
+    def core(self) -> str:
+        if "nonlinear_damping" in self.effects:
+            return "cubic"  # RK4, nonlinear in r0 and delta_r
+        if "speed_loss" in self.effects:
+            return "ltv"  # RK4, linear time-varying
+        return "lti"  # exact cell-constant (zero-order hold of cell means)
+
+    def theta_names(self, n_trials: int) -> list[str]:
+        """Nonlinear parameters (least_squares); the rest are solved linearly."""
+        names = [nm for nm in self.vessel_params() if nm != "delta_r_deg" or self.core == "cubic"]
+        if self.core == "cubic":
+            names += [f"r0_{i}" for i in range(n_trials)]
+        return names
+
 
 @dataclass
 class _Fit:
@@ -178,223 +225,447 @@ class _Fit:
     x: np.ndarray  # vessel params then r0 per trial
     names: list[str]
     se: np.ndarray
-    rss: float
+    rss: float  # on the fit grid
     n: int
     k: int  # total parameters incl. projected ones
     n_eff: float
-    resid: list[np.ndarray]  # per trial
-    model: list[np.ndarray]  # per trial, fitted heading incl. projected parts
-    lin: list[np.ndarray]  # per trial projected coefficients
+    resid: list[np.ndarray]  # per trial on the fit grid
+    model: list[np.ndarray]  # per trial on the fit grid, incl. projected parts
+    lin: list[np.ndarray]  # per trial [offset, (drift), (sin, cos)]
     lin_se: list[np.ndarray]
-
-    @property
-    def bic(self) -> float:
-        return self.n_eff * math.log(self.rss / self.n) + self.k * math.log(self.n_eff)
+    model_raw: list[np.ndarray] = field(default_factory=list)  # on the logged instants
+    rms_raw: float = float("nan")  # heading RMS error at the full logged rate
 
     def params(self) -> dict[str, float]:
         return dict(zip(self.names, self.x[:len(self.names)]))
 
 
-def _effect_dict(names: list[str], x: np.ndarray) -> dict:
-    p = dict(zip(names, x))
-    return {k: v for k, v in p.items() if k not in ("K", "T")}
-
-
-def _lin_columns(spec: _Spec, tr: _Trial, p: dict) -> np.ndarray:
-    cols = [np.ones(tr.n)]
-    if "heading_drift" in spec.effects:
-        cols.append(tr.t / 60.0)  # coefficient = drift [deg/min]
-    if "wave_yaw" in spec.effects:
-        w = 2 * np.pi / p["period_s"]
-        cols += [np.sin(w * tr.t), np.cos(w * tr.t)]
-    return np.column_stack(cols)
-
-
-def _sim_trial(spec: _Spec, tr: _Trial, K: float, T: float, p: dict, r0: float) -> np.ndarray:
-    speed = tr.speed if "speed_loss" in spec.effects else None
-    pp = {k: v for k, v in p.items() if k != "period_s"}
-    if speed is None:
-        pp.pop("exponent", None)
-    psi, _ = fx.simulate_extended(tr.t, tr.rudder, K, T, pp, r0, 0.0, speed_mps=speed,
-                                  speed_ref_mps=None if speed is None else float(speed[0]))
-    return psi
-
-
-def _project(A: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    coef, *_ = np.linalg.lstsq(A, y, rcond=None)
-    return y - A @ coef, coef
-
-
-def _rho(e: np.ndarray) -> float:
-    d = float(e @ e)
-    if d <= 0 or e.size < 3:
-        return 0.0
-    return float(np.clip((e[1:] @ e[:-1]) / d, 0.0, 0.99))
-
-
-def _bounds(spec: _Spec, trials: list[_Trial], scale: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    lo, hi, sc = [1e-5, 0.2], [5.0, 5000.0], [scale["K"], scale["T"]]
+def _bounds(names: list[str], scale: dict, h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    lo, hi, sc = [], [], []
     rmax = scale["rmax"]
-    for e in spec.effects:
-        for p in fx.EFFECTS[e].params:
-            if p.name == "alpha_s2_deg2":
-                lo.append(-0.3 / rmax ** 2); hi.append(50.0 / rmax ** 2); sc.append(1.0 / rmax ** 2)
-            elif p.name in ("T2_s", "T3_s"):
-                lo.append(0.0 if p.name == "T3_s" else 1e-3); hi.append(5.0 * scale["T"]); sc.append(0.1 * scale["T"])
-            elif p.name == "period_s":
-                lo.append(2.0 * max(tr.t[1] for tr in trials)); hi.append(p.upper); sc.append(1.0)
-            else:
-                lo.append(p.lower); hi.append(p.upper); sc.append(max(abs(p.x0), 0.1))
-    for tr in trials:
-        if tr.r0_measured:  # fixed at the logged initial yaw rate (a free r0 would let a
-            # per-trial heading drift mimic a neutral rudder angle exactly)
-            lo.append(tr.r0_guess - 1e-7); hi.append(tr.r0_guess + 1e-7); sc.append(1e-7)
+    for nm in names:
+        if nm == "K":
+            b = (1e-5, 5.0, scale["K"])
+        elif nm == "T":
+            b = (0.2, 5000.0, scale["T"])
+        elif nm == "alpha_s2_deg2":
+            b = (-0.3 / rmax ** 2, 50.0 / rmax ** 2, 1.0 / rmax ** 2)
+        elif nm == "T2_s":
+            b = (1e-3, 5.0 * scale["T"], 0.1 * scale["T"])
+        elif nm == "T3_s":
+            b = (0.0, 5.0 * scale["T"], 0.1 * scale["T"])
+        elif nm == "period_s":
+            b = (max(2.5 * h, 2.0), fx.EFFECTS["wave_yaw"].params[0].upper, 1.0)
+        elif nm.startswith("r0_"):
+            b = (-5.0, 5.0, max(0.01, 0.05 * rmax))
         else:
-            lo.append(-5.0); hi.append(5.0); sc.append(max(0.01, scale["rmax"] * 0.05))
+            p = next(q for e in fx.EFFECTS.values() for q in e.params if q.name == nm)
+            b = (p.lower, p.upper, max(abs(p.x0), 0.1))
+        lo.append(b[0]); hi.append(b[1]); sc.append(b[2])
     return np.asarray(lo), np.asarray(hi), np.asarray(sc)
 
 
-def _fit(spec: _Spec, trials: list[_Trial], x0: np.ndarray, scale: dict, max_nfev: int = 40) -> _Fit:
-    names = spec.vessel_params()
-    nv = len(names)
-    lo, hi, sc = _bounds(spec, trials, scale)
-    x0 = np.clip(np.asarray(x0, dtype=float), lo + 1e-9 * sc, hi - 1e-9 * sc)
-    sizes = [tr.n for tr in trials]
-    offs = np.concatenate([[0], np.cumsum(sizes)])
+def _row(col: np.ndarray, i: int, n: int) -> np.ndarray:
+    """Trial i's first n values of a column: shared by all trials (1-D) or per trial (2-D)."""
+    return col[:n] if col.ndim == 1 else col[i, :n]
 
-    def trial_res(x, i):
-        p = _effect_dict(names, x[:nv])
-        tr = trials[i]
-        y = tr.heading - _sim_trial(spec, tr, x[0], x[1], p, x[nv + i])
-        e, _ = _project(_lin_columns(spec, tr, p), y)
-        return e
 
-    def res(x):
-        return np.concatenate([trial_res(x, i) for i in range(len(trials))])
+class _Problem:
+    """One model spec on one vessel's trials: simulation, projection, residuals."""
 
-    def jac(x):
-        f0 = res(x)
-        J = np.zeros((f0.size, x.size))
-        for j in range(x.size):
-            step = 1e-6 * max(abs(x[j]), sc[j])
-            xp = x.copy()
-            xp[j] = x[j] + step if x[j] + step <= hi[j] else x[j] - step
-            d = xp[j] - x[j]
-            if j < nv:
-                J[:, j] = (res(xp) - f0) / d
+    def __init__(self, spec: _Spec, trials: list[_Trial], h: float):
+        self.spec, self.trials, self.h = spec, trials, h
+        self.N = len(trials)
+        self.sizes = [tr.n for tr in trials]
+        self.m = max(self.sizes)
+        self.tnames = spec.theta_names(self.N)
+        self.vnames = spec.vessel_params()
+        self.shared_dr = "neutral_rudder" in spec.effects and spec.core != "cubic"
+        U = np.zeros((self.N, self.m - 1))
+        for i, tr in enumerate(trials):
+            U[i, :tr.n - 1] = tr.ubar
+        self.U = U
+        if "speed_loss" in spec.effects:
+            S = np.ones((self.N, self.m - 1))
+            for i, tr in enumerate(trials):
+                S[i, :tr.n - 1] = tr.speed_cells
+                S[i, tr.n - 1:] = tr.speed_cells[-1]
+            self.S = S
+        self._tau_cache: dict[float, np.ndarray] = {}
+
+    # --- simulation (batched over copies of theta) ---------------------------------
+    def _inputs(self, tau: float) -> np.ndarray:
+        if tau == 0.0:
+            return self.U
+        U = self._tau_cache.get(tau)
+        if U is None:
+            U = np.zeros((self.N, self.m - 1))
+            for i, tr in enumerate(self.trials):
+                U[i, :tr.n - 1] = fx.cell_average(tr.t, tr.t_raw, tr.rudder_raw, tau)
+            if len(self._tau_cache) > 64:
+                self._tau_cache.clear()
+            self._tau_cache[tau] = U
+        return U
+
+    def _rk4_sub(self, K, T, alpha) -> int:
+        ku = float(np.max(np.abs(K)) * max(np.max(np.abs(self.U)), 1.0))
+        a = float(np.max(alpha))
+        r_scale = min(ku, (ku / a) ** (1.0 / 3.0)) if a > 0 else ku
+        T_min = float(np.min(T))
+        if "speed_loss" in self.spec.effects:
+            T_min /= float(np.max(self.S)) ** 5  # |exponent| <= 5 bound, conservative
+            T_min = max(T_min, 0.5 * float(np.min(T)))
+        # classical RK4 is accurate to ~1e-4 per step at h = 0.4 T_eff (stable below 2.8 T_eff)
+        t_eff = T_min / (1.0 + 3.0 * max(a, 0.0) * r_scale ** 2)
+        return int(min(max(1, math.ceil(self.h / (0.4 * max(t_eff, 1e-6)))), MAX_RK4_SUB))
+
+    def simulate(self, thetas: list[np.ndarray]) -> list[tuple[np.ndarray, np.ndarray | None, np.ndarray | None]]:
+        """For each theta: (forced heading (N, m), delta_r column or None, r0 column or None).
+
+        The columns are d psi / d delta_r and d psi / d r0 (linear cores only).
+        """
+        P = [dict(zip(self.tnames, th)) for th in thetas]
+        core = self.spec.core
+        out = []
+        if core == "lti":
+            for p in P:
+                u = self._inputs(float(p.get("tau_s", 0.0)))
+                K, T = p["K"], p["T"]
+                X = np.concatenate([u, np.full((1, self.m - 1), -1.0), np.zeros((1, self.m - 1))])
+                r0 = np.zeros(self.N + 2)
+                r0[-1] = 1.0  # rows: trials (forced), delta_r column, r0 column
+                if "T2_s" in p:
+                    psi, _ = fx.simulate_cells_second_order(self.h, X, K, T, p["T2_s"], p["T3_s"], r0)
+                else:
+                    psi, _ = fx.simulate_cells(self.h, X, K, T, r0)
+                out.append((psi[:self.N], psi[self.N] if self.shared_dr else None, psi[self.N + 1]))
+            return out
+        if core == "ltv":
+            return self._simulate_ltv(P)
+        # cubic core: one RK4 batch for all copies of theta (trials x copies)
+        rows_u, rows_r0, K, T, al, g = [], [], [], [], [], []
+        for p in P:
+            u = self._inputs(float(p.get("tau_s", 0.0)))
+            rows_u.append(u - p.get("delta_r_deg", 0.0))
+            rows_r0.append(np.array([p[f"r0_{i}"] for i in range(self.N)]))
+            K.append(np.full(self.N, p["K"])); T.append(np.full(self.N, p["T"]))
+            al.append(np.full(self.N, p["alpha_s2_deg2"]))
+            if "speed_loss" in self.spec.effects:
+                g.append(self.S ** p["exponent"])
+        K, T, al = np.concatenate(K), np.concatenate(T), np.concatenate(al)
+        psi, _ = fx.rk4_cells(self.h, np.concatenate(rows_u), K, T, al, np.concatenate(rows_r0),
+                              np.concatenate(g) if g else None, self._rk4_sub(K, T, al))
+        return [(psi[c * self.N:(c + 1) * self.N], None, None) for c in range(len(P))]
+
+    def _simulate_ltv(self, P):
+        N, m = self.N, self.m
+        rows_u, K, T, g = [], [], [], []
+        for p in P:
+            u = self._inputs(float(p.get("tau_s", 0.0)))
+            rows_u += [u, -np.ones((N, m - 1)), np.zeros((N, m - 1))]
+            gp = self.S ** p["exponent"]
+            g += [gp, gp, gp]
+            K.append(np.full(3 * N, p["K"])); T.append(np.full(3 * N, p["T"]))
+        r0 = np.tile(np.concatenate([np.zeros(2 * N), np.ones(N)]), len(P))
+        K = np.concatenate(K); T = np.concatenate(T)
+        psi, _ = fx.rk4_cells(self.h, np.concatenate(rows_u), K, T, np.zeros(K.size), r0,
+                              np.concatenate(g), self._rk4_sub(K, T, np.zeros(1)))
+        out = []
+        for c in range(len(P)):
+            b = psi[3 * N * c:3 * N * (c + 1)]
+            out.append((b[:N], b[N:2 * N] if self.shared_dr else None, b[2 * N:3 * N]))
+        return out
+
+    # --- projection ------------------------------------------------------------------
+    def _trial_cols(self, i: int, theta: dict) -> np.ndarray:
+        tr = self.trials[i]
+        cols = [np.ones(tr.n)]
+        if "heading_drift" in self.spec.effects:
+            cols.append(tr.t / 60.0)  # coefficient = drift [deg/min]
+        if "wave_yaw" in self.spec.effects:
+            w = 2 * np.pi / theta["period_s"]
+            cols += [np.sin(w * tr.t), np.cos(w * tr.t)]
+        return np.column_stack(cols)
+
+    def solve(self, theta: np.ndarray, sim) -> dict:
+        """Linear parameters for one theta; residuals and model per trial."""
+        p = dict(zip(self.tnames, theta))
+        f, gcol, qcol = sim
+        Q, z, gp, B = [], [], [], []
+        for i, tr in enumerate(self.trials):
+            n = tr.n
+            A = self._trial_cols(i, p)
+            if qcol is not None:
+                A = np.column_stack([_row(qcol, i, n), A])
+            B.append(A)
+            q, _ = np.linalg.qr(A)
+            Q.append(q)
+            zi = tr.heading - f[i, :n]
+            z.append(zi - q @ (q.T @ zi))
+            if gcol is not None:
+                gi = _row(gcol, i, n)
+                gp.append(gi - q @ (q.T @ gi))
+        dr = 0.0
+        if gcol is not None:
+            den = sum(float(v @ v) for v in gp)
+            dr = sum(float(a @ b) for a, b in zip(gp, z)) / den if den > 0 else 0.0
+        resid, model, coefs = [], [], []
+        for i, tr in enumerate(self.trials):
+            n = tr.n
+            e = z[i] - dr * gp[i] if gcol is not None else z[i]
+            fit_i = tr.heading - e
+            base_i = f[i, :n] + (dr * _row(gcol, i, n) if gcol is not None else 0.0)
+            coef, *_ = np.linalg.lstsq(B[i], fit_i - base_i, rcond=None)
+            resid.append(e); model.append(fit_i); coefs.append(coef)
+        return {"resid": resid, "model": model, "coef": coefs, "dr": dr, "B": B, "gcol": gcol}
+
+    def residual(self, theta: np.ndarray) -> np.ndarray:
+        return np.concatenate(self.solve(theta, self.simulate([theta])[0])["resid"])
+
+    def jac(self, theta: np.ndarray, lo: np.ndarray, hi: np.ndarray, sc: np.ndarray,
+            with_f0: bool = False):
+        """Forward differences, all copies of theta simulated in one batch."""
+        steps, copies = [], [theta]
+        r0_cols = [j for j, nm in enumerate(self.tnames) if nm.startswith("r0_")]
+        groups = [[j] for j in range(theta.size) if j not in r0_cols]
+        if r0_cols:
+            groups.append(r0_cols)  # each r0 moves only its own trial: one copy for all
+        for grp in groups:
+            th = theta.copy()
+            st = np.zeros(theta.size)
+            for j in grp:
+                s = 1e-6 * max(abs(theta[j]), sc[j])
+                st[j] = s if theta[j] + s <= hi[j] else -s
+                th[j] += st[j]
+            copies.append(th)
+            steps.append(st)
+        sims = self.simulate(copies)
+        f0 = np.concatenate(self.solve(theta, sims[0])["resid"])
+        J = np.zeros((f0.size, theta.size))
+        offs = np.concatenate([[0], np.cumsum(self.sizes)])
+        for grp, st, sim, th in zip(groups, steps, sims[1:], copies[1:]):
+            d = (np.concatenate(self.solve(th, sim)["resid"]) - f0)
+            if len(grp) == 1:
+                J[:, grp[0]] = d / st[grp[0]]
             else:
-                i = j - nv
-                J[offs[i]:offs[i + 1], j] = (trial_res(xp, i) - f0[offs[i]:offs[i + 1]]) / d
-        return J
+                for i, j in enumerate(grp):
+                    J[offs[i]:offs[i + 1], j] = d[offs[i]:offs[i + 1]] / st[j]
+        return (J, f0) if with_f0 else J
 
-    sol = least_squares(res, x0, jac=jac, bounds=(lo, hi), x_scale=sc, method="trf",
+
+def _tau_int(e: np.ndarray) -> float:
+    """Integrated autocorrelation time [samples] of a residual (Geyer's initial positive sequence).
+
+    n / tau is the effective number of independent samples. A lag-1 estimate
+    (1 + rho)/(1 - rho) misses slow structure (timing jitter of interpolated NMEA
+    times, rudder-corner errors): with it, spurious drifts passed a -10 BIC (measured).
+    """
+    n = e.size
+    if n < 8 or not np.any(e):
+        return 1.0
+    x = e - e.mean()
+    f = np.fft.rfft(x, 2 * n)
+    ac = np.fft.irfft(f * np.conj(f))[:n]
+    ac = ac / ac[0]
+    lmax = min(n // 4, 400)
+    s = 0.0
+    for k in range(0, lmax - 1, 2):
+        g = ac[k] + ac[k + 1]
+        if g <= 0:
+            break
+        s += g
+    return float(max(1.0, 2.0 * s - 1.0))
+
+
+def _noise_q(resid: list[np.ndarray], h: float) -> float:
+    """Random-walk to white variance ratio q of the residual (local-level noise model).
+
+    The logged rudder carries indicator noise (0.05 deg); the model integrates it
+    through K into a heading random walk (step K h sigma_rudder), so even the true
+    model leaves a slowly wandering residual. Pooled variogram over the trials:
+    ``V(L) = <(e[k+L] - e[k])^2>/2 = s_v^2 + L s_w^2 / 2`` for lags up to 120 s.
+    """
+    lags = np.arange(1, max(2, int(120.0 / h)))
+    V = np.zeros(lags.size)
+    for j, L in enumerate(lags):
+        num, cnt = 0.0, 0
+        for e in resid:
+            if e.size > 4 * L:
+                d = e[L:] - e[:-L]
+                num += float(d @ d); cnt += d.size
+        V[j] = 0.5 * num / cnt if cnt else np.nan
+    ok = np.isfinite(V)
+    if ok.sum() < 3:
+        return 0.0
+    b, a = np.polyfit(lags[ok], V[ok], 1)
+    if a <= 0:
+        return 1.0
+    return float(np.clip(2.0 * b / a, 0.0, 1.0))
+
+
+def _whiten(resid: list[np.ndarray], q: float) -> tuple[float, float]:
+    """Innovations of the steady-state Kalman filter of the local-level model with ratio q.
+
+    Returns (sum of squared innovations, effective sample size from their lag-1
+    autocorrelation). q = 0 leaves the residual as it is.
+    """
+    P = 0.5 * (q + math.sqrt(q * q + 4.0 * q))
+    g = P / (1.0 + P)
+    rss, n_eff = 0.0, 0.0
+    for e in resid:
+        if g > 0:
+            s_hat = lfilter([0.0, g], [1.0, -(1.0 - g)], e, zi=[(1.0 - g) * e[0]])[0]
+            v = (e - s_hat)[1:]
+        else:
+            v = e
+        rss += float(v @ v)
+        d = float(v @ v)
+        rho = float(np.clip((v[1:] @ v[:-1]) / d, 0.0, 0.99)) if d > 0 else 0.0
+        n_eff += v.size * (1 - rho) / (1 + rho)
+    return rss, n_eff
+
+
+def _fit(spec: _Spec, trials: list[_Trial], x0: dict, scale: dict, h: float, max_nfev: int = 30) -> _Fit:
+    prob = _Problem(spec, trials, h)
+    lo, hi, sc = _bounds(prob.tnames, scale, h)
+    th0 = np.array([x0[nm] for nm in prob.tnames], dtype=float)
+    th0 = np.clip(th0, lo + 1e-9 * sc, hi - 1e-9 * sc)
+    jac = (lambda th: prob.jac(th, lo, hi, sc)) if spec.core != "lti" else "2-point"
+    sol = least_squares(prob.residual, th0, jac=jac, bounds=(lo, hi), x_scale=sc, method="trf",
                         max_nfev=max_nfev, xtol=1e-8, ftol=1e-10)
-    x = sol.x
-    p = _effect_dict(names, x[:nv])
-    resid, model, lin, lin_se = [], [], [], []
-    n_eff = 0.0
-    m_total = 0
-    for i, tr in enumerate(trials):
-        sim = _sim_trial(spec, tr, x[0], x[1], p, x[nv + i])
-        A = _lin_columns(spec, tr, p)
-        e, coef = _project(A, tr.heading - sim)
-        resid.append(e)
-        model.append(sim + A @ coef)
-        lin.append(coef)
-        m_total += A.shape[1]
-        rho = _rho(e)
-        n_eff += tr.n * (1 - rho) / (1 + rho)
-        s2 = float(e @ e) / max(tr.n - A.shape[1], 1)
-        cov = np.linalg.pinv(A.T @ A) * s2 * (1 + rho) / (1 - rho)
-        lin_se.append(np.sqrt(np.clip(np.diag(cov), 0, None)))
+    th = sol.x
+    sim = prob.simulate([th])[0]
+    res = prob.solve(th, sim)
+    resid = res["resid"]
     rss = float(sum(float(e @ e) for e in resid))
-    n = int(sum(sizes))
-    k = x.size + m_total - sum(tr.r0_measured for tr in trials)
+    n = int(sum(prob.sizes))
+    n_eff = float(sum(e.size / _tau_int(e) for e in resid))
+    # parameter count: theta + linear (shared delta_r + per-trial columns)
+    m_lin = sum(B.shape[1] for B in res["B"]) + (1 if res["gcol"] is not None else 0)
+    k = th.size + m_lin
     n_eff = max(n_eff, float(k + 2))
-    J = sol.jac
+    infl = n / n_eff
     s2 = rss / max(n - k, 1)
-    try:
-        cov = np.linalg.pinv(J.T @ J) * s2 * (n / n_eff)
-        se = np.sqrt(np.clip(np.diag(cov), 0, None))
-    except np.linalg.LinAlgError:
-        se = np.full(x.size, np.nan)
-    return _Fit(spec, x, names, se, rss, n, k, n_eff, resid, model, lin, lin_se)
+    # standard errors: theta from the projected Jacobian; linear parameters from the full design
+    J = sol.jac if isinstance(sol.jac, np.ndarray) else prob.jac(th, lo, hi, sc)
+    se_th = np.sqrt(np.clip(np.diag(np.linalg.pinv(J.T @ J)), 0, None) * s2 * infl)
+    blocks, lin_idx = [], []
+    col = 0
+    for i, B in enumerate(res["B"]):
+        lin_idx.append(np.arange(col, col + B.shape[1])); col += B.shape[1]
+    A = np.zeros((n, col + (1 if res["gcol"] is not None else 0)))
+    offs = np.concatenate([[0], np.cumsum(prob.sizes)])
+    for i, B in enumerate(res["B"]):
+        A[offs[i]:offs[i + 1], lin_idx[i]] = B
+        if res["gcol"] is not None:
+            A[offs[i]:offs[i + 1], -1] = _row(res["gcol"], i, prob.sizes[i])
+    se_lin = np.sqrt(np.clip(np.diag(np.linalg.pinv(A.T @ A)), 0, None) * s2 * infl)
+    # assemble x = vessel params, then r0 per trial (the reporting layout)
+    p_th = dict(zip(prob.tnames, th))
+    s_th = dict(zip(prob.tnames, se_th))
+    has_q = spec.core != "cubic"
+    lin, lin_se = [], []
+    for i in range(len(trials)):
+        c, s = res["coef"][i], se_lin[lin_idx[i]]
+        if has_q:
+            p_th[f"r0_{i}"], s_th[f"r0_{i}"] = float(c[0]), float(s[0])
+            c, s = c[1:], s[1:]
+        lin.append(np.asarray(c)); lin_se.append(np.asarray(s))
+    if res["gcol"] is not None:
+        p_th["delta_r_deg"], s_th["delta_r_deg"] = res["dr"], float(se_lin[-1])
+    names = prob.vnames
+    keys = names + [f"r0_{i}" for i in range(len(trials))]
+    x = np.array([p_th[kk] for kk in keys])
+    se = np.array([s_th[kk] for kk in keys])
+    fit = _Fit(spec, x, names, se, rss, n, k, n_eff, resid, res["model"], lin, lin_se)
+    _validate_full_rate(fit, trials)
+    return fit
 
 
-def _base_start(trials: list[_Trial], L: float, U: float) -> tuple[float, float]:
-    """Coarse grid over K' = K L/U, T' = T U/L (linear sims, cheap)."""
+def _validate_full_rate(fit: _Fit, trials: list[_Trial]) -> None:
+    """The model on the logged instants (linear between grid nodes) and its RMS error there."""
+    sq, cnt = 0.0, 0
+    fit.model_raw = []
+    for tr, m in zip(trials, fit.model):
+        mr = np.interp(tr.t_raw, tr.t, m)
+        e = tr.heading_raw - mr
+        keep = tr.t_raw <= tr.t[-1]
+        sq += float(e[keep] @ e[keep]); cnt += int(keep.sum())
+        fit.model_raw.append(mr)
+    fit.rms_raw = math.sqrt(sq / max(cnt, 1))
+
+
+def _base_start(trials: list[_Trial], L: float, U: float, h: float) -> tuple[float, float]:
+    """Coarse grid over K' = K L/U, T' = T U/L (offset and r0 projected out; cheap)."""
+    prob = _Problem(_Spec(()), trials, h)
     best = (np.inf, 2.0 * U / L, 2.0 * L / U)
-    for Kp in np.geomspace(0.3, 10.0, 9):
-        for Tp in np.geomspace(0.3, 20.0, 9):
-            K, T = Kp * U / L, Tp * L / U
-            rss = 0.0
-            for tr in trials:
-                psi, _ = simulate_heading(tr.t, tr.rudder, K, T, 0.0, tr.r0_guess, 0.0)
-                y = tr.heading - psi
-                e = y - y.mean()
-                rss += float(e @ e)
+    for Kp in np.geomspace(0.3, 10.0, 7):
+        for Tp in np.geomspace(0.3, 20.0, 7):
+            th = np.array([Kp * U / L, Tp * L / U])
+            e = prob.residual(th)
+            rss = float(e @ e)
             if rss < best[0]:
-                best = (rss, K, T)
+                best = (rss, th[0], th[1])
     return best[1], best[2]
 
 
-def _start_for(cand: str, cur: _Fit, trials: list[_Trial], scale: dict) -> np.ndarray | None:
-    nv = len(cur.names)
-    vessel = list(cur.x[:nv])
-    r0 = list(cur.x[nv:])
-    extra = []
+def _start_for(cand: str, cur: _Fit, trials: list[_Trial], h: float) -> dict | None:
+    x0 = dict(cur.params())
+    for i in range(len(trials)):
+        x0[f"r0_{i}"] = float(cur.x[len(cur.names) + i])
     for p in fx.EFFECTS[cand].params:
-        if p.name == "T2_s":
-            extra.append(0.1 * cur.x[1])
-        elif p.name == "T3_s":
-            extra.append(0.1 * cur.x[1])  # T2 = T3: pole-zero cancellation = current model
+        if p.name in ("T2_s", "T3_s"):
+            x0[p.name] = 0.1 * x0["T"]  # T2 = T3: pole-zero cancellation = current model
         elif p.name == "period_s":
-            per = _wave_period_scan(cur, trials)
+            per = _wave_period_scan(cur, trials, h)
             if per is None:
                 return None
-            extra.append(per)
+            x0[p.name] = per
         elif p.name in ("alpha_s2_deg2", "exponent", "delta_r_deg"):
-            extra.append(0.0)
+            x0[p.name] = 0.0
         elif p.name == "tau_s":
-            extra.append(0.2)
+            x0[p.name] = 0.2
         else:
-            extra.append(p.x0)
-    return np.asarray(vessel + extra + r0, dtype=float)
+            x0[p.name] = p.x0
+    return x0
 
 
-def _wave_period_scan(cur: _Fit, trials: list[_Trial]) -> float | None:
+def _wave_period_scan(cur: _Fit, trials: list[_Trial], h: float) -> float | None:
     """Period [s] whose sine/cosine pair (per trial) removes most of the current residual."""
-    h = max(tr.t[1] for tr in trials)
     lo = max(2.5 * h, 2.0)
     hc = _mean_half_cycle(trials)
     hi = min(60.0, 0.25 * hc) if np.isfinite(hc) else 60.0
     if hi <= lo:
         return None
-    best, best_p = -1.0, None
-    for per in np.geomspace(lo, hi, 300):
-        w = 2 * np.pi / per
-        gain = 0.0
-        for tr, e in zip(trials, cur.resid):
-            A = np.column_stack([np.sin(w * tr.t), np.cos(w * tr.t)])
-            coef, *_ = np.linalg.lstsq(A, e, rcond=None)
-            gain += float((A @ coef) @ (A @ coef))
-        if gain > best:
-            best, best_p = gain, per
-    return best_p
+    pers = np.geomspace(lo, hi, 160)
+    w = 2 * np.pi / pers
+    gain = np.zeros(pers.size)
+    for tr, e in zip(trials, cur.resid):
+        ph = np.outer(w, tr.t)
+        s, c = np.sin(ph), np.cos(ph)
+        es, ec = s @ e, c @ e
+        ss, cc, sc = np.einsum("ij,ij->i", s, s), np.einsum("ij,ij->i", c, c), np.einsum("ij,ij->i", s, c)
+        det = ss * cc - sc ** 2
+        a = (cc * es - sc * ec) / det
+        b = (ss * ec - sc * es) / det
+        gain += a * es + b * ec  # explained sum of squares of the least-squares pair
+    return float(pers[int(np.argmax(gain))])
 
 
 def _mean_half_cycle(trials: list[_Trial]) -> float:
-    d = [np.diff(tr.t[tr.hc_start]) for tr in trials if tr.hc_start.size > 1]
+    d = [np.diff(tr.t_raw[tr.hc_start]) for tr in trials if tr.hc_start.size > 1]
     d = np.concatenate(d) if d else np.array([])
     return float(np.mean(d)) if d.size else float("nan")
 
 
 # ----------------------------------------------------------------------------- gap metrics
+# (on the logged instants: the fit grid is only for the optimiser)
 
 
 def _half_cycle_metrics(tr: _Trial, psi_model: np.ndarray) -> list[dict]:
     out = []
-    bounds = list(tr.hc_start) + [tr.n]
+    n = tr.t_raw.size
+    bounds = list(tr.hc_start) + [n]
     for i in range(len(tr.hc_start)):
         a, b = bounds[i], bounds[i + 1]
         if b - a < 3:
@@ -402,24 +673,24 @@ def _half_cycle_metrics(tr: _Trial, psi_model: np.ndarray) -> list[dict]:
         s = int(tr.hc_side[i])
         # the heading extreme (overshoot of the previous swing) falls after the reversal:
         # in a half-cycle with rudder side s the heading is still swinging towards -s
-        ym = -s * (tr.heading[a:b] - tr.psi0)
+        ym = -s * (tr.heading_raw[a:b] - tr.psi0)
         ys = -s * (psi_model[a:b] - tr.psi0)
         km, ks = int(np.argmax(ym)), int(np.argmax(ys))
         interior = i > 0 and 0 < km < b - a - 1 and 0 < ks < b - a - 1
-        e = tr.heading[a:b] - psi_model[a:b]
+        e = tr.heading_raw[a:b] - psi_model[a:b]
         out.append({
             "index": i + 1, "side": "starboard" if s > 0 else "port",
             "rms_deg": float(np.sqrt(np.mean(e ** 2))),
             "overshoot_meas_deg": float(ym[km] - tr.trigger_deg) if interior else None,
             "overshoot_error_deg": float(ys[ks] - ym[km]) if interior else None,
-            "t_ext_meas": float(tr.t[a + km]) if interior else None,
-            "t_ext_model": float(tr.t[a + ks]) if interior else None,
+            "t_ext_meas": float(tr.t_raw[a + km]) if interior else None,
+            "t_ext_model": float(tr.t_raw[a + ks]) if interior else None,
         })
     return out
 
 
 def _trial_gap(tr: _Trial, psi_model: np.ndarray) -> dict:
-    e = tr.heading - psi_model
+    e = tr.heading_raw - psi_model
     hcs = _half_cycle_metrics(tr, psi_model)
     os_err = [h["overshoot_error_deg"] for h in hcs if h["overshoot_error_deg"] is not None]
     tm = [h["t_ext_meas"] for h in hcs]
@@ -440,11 +711,11 @@ def _trial_gap(tr: _Trial, psi_model: np.ndarray) -> dict:
 
 
 def _gaps(fit: _Fit, trials: list[_Trial]) -> dict[str, dict]:
-    return {tr.trial_id: _trial_gap(tr, m) for tr, m in zip(trials, fit.model)}
+    return {tr.trial_id: _trial_gap(tr, m) for tr, m in zip(trials, fit.model_raw)}
 
 
 def _rms_all(fit: _Fit) -> float:
-    return math.sqrt(fit.rss / fit.n)
+    return fit.rms_raw
 
 
 # ----------------------------------------------------------------------------- selection
@@ -461,50 +732,96 @@ def _signature_ok(cand: str, old: _Fit, new: _Fit, trials: list[_Trial]) -> tupl
         hc = _mean_half_cycle(trials)
         if np.isfinite(hc) and per > 0.25 * hc:
             return False, f"period {per:.1f} s is not well below the half-cycle {hc:.0f} s"
+    if cand == "speed_loss" and not all(tr.speed_varies for tr in trials):
+        return False, "the measured speed does not vary by more than its noise"
     return True, ""
 
 
 def _candidates(spec: _Spec, trials: list[_Trial]) -> list[str]:
+    """Candidates not yet in the model, cheapest first; speed loss only when the
+    measured speed varies by more than its noise (otherwise it can only fit noise)."""
     out = []
     for name in fx.EFFECT_NAMES:
         info = fx.EFFECTS[name]
         if name in spec.effects or any(name in fx.EFFECTS[e].excludes or e in info.excludes
                                        for e in spec.effects):
             continue
-        if info.needs_speed and any(tr.speed is None for tr in trials):
+        if name == "nonlinear_damping" and len({tr.amp_deg for tr in trials}) < 2:
+            continue  # its signature is the amplitude dependence: needs two rudder angles
+        if info.needs_speed and not all(tr.speed_cells is not None and tr.speed_varies for tr in trials):
             continue
         out.append(name)
-    return out
+    cost = {"lti": 0, "ltv": 1, "cubic": 2}
+    return sorted(out, key=lambda c: cost[_Spec(spec.effects + (c,)).core])
 
 
-def _select(trials: list[_Trial], scale: dict, base: _Fit) -> tuple[list[dict], _Fit]:
+def _screen(spec: _Spec, trials: list[_Trial], x0: dict, scale: dict, h: float, cur: _Fit) -> bool:
+    """Cheap test for an RK4 candidate: one Gauss-Newton step from the null effect.
+
+    False when that step removes less than half the RSS floor (the full fit would
+    not pass MIN_RSS_REDUCTION either, measured); saves the expensive fit.
+    """
+    prob = _Problem(spec, trials, h)
+    lo, hi, sc = _bounds(prob.tnames, scale, h)
+    th0 = np.clip(np.array([x0[nm] for nm in prob.tnames], dtype=float), lo + 1e-9 * sc, hi - 1e-9 * sc)
+    J, e0 = prob.jac(th0, lo, hi, sc, with_f0=True)
+    step, *_ = np.linalg.lstsq(J / sc, -e0, rcond=None)
+    step /= max(1.0, float(np.linalg.norm(step)))  # trust region of one scale unit
+    best = float(e0 @ e0)
+    e1 = prob.residual(np.clip(th0 + step * sc, lo, hi))
+    best = min(best, float(e1 @ e1))
+    return 1.0 - best / cur.rss >= 0.5 * MIN_RSS_REDUCTION
+
+
+def _select(trials: list[_Trial], scale: dict, base: _Fit, h: float) -> tuple[list[dict], _Fit]:
     cur = base
     steps = []
     for _ in range(MAX_STEPS):
         tried = []
         for cand in _candidates(cur.spec, trials):
-            x0 = _start_for(cand, cur, trials, scale)
+            x0 = _start_for(cand, cur, trials, h)
             if x0 is None:
                 continue
             spec = _Spec(cur.spec.effects + (cand,))
             try:
-                new = _fit(spec, trials, x0, scale)
+                if spec.core != "lti" and not _screen(spec, trials, x0, scale, h, cur):
+                    continue
+                new = _fit(spec, trials, x0, scale, h)
             except (ValueError, FloatingPointError, np.linalg.LinAlgError):
                 continue
-            if not np.isfinite(new.rss):
+            if not np.isfinite(new.rss) or new.rss <= 0:
                 continue
             d_bic = new.n_eff * math.log(new.rss / cur.rss) + (new.k - cur.k) * math.log(new.n_eff)
             red = 1.0 - new.rss / cur.rss
             sig_ok, why = _signature_ok(cand, cur, new, trials)
             tried.append((d_bic, cand, new, red, sig_ok, why))
+        if not tried:
+            break
+        # Significance and ranking on whitened residuals, one noise model for the step
+        # (from the current model; conservative): raw output-error residuals carry a
+        # random walk from the integrated rudder-indicator noise, which a per-trial drift
+        # or a speed scaling "explains" (sample archive: drift named with dBIC -70 on
+        # clean data). Each candidate used to be scored with its own n_eff: against a poor
+        # model n_eff ln(RSS_new/RSS_old) is dominated by n_eff, and four per-trial drifts
+        # beat one neutral rudder angle by ~5800 only through a smaller lag-1 autocorrelation.
+        q = _noise_q(cur.resid, h)
+        w_cur, _ = _whiten(cur.resid, q)
+        scored = []
+        for _, cand, new, _, sig_ok, why in tried:
+            w_new, n_eff = _whiten(new.resid, q)
+            n_eff = max(n_eff, new.k + 2.0)
+            d_bic = n_eff * math.log(w_new / w_cur) + (new.k - cur.k) * math.log(n_eff)
+            scored.append((d_bic, cand, new, 1.0 - w_new / w_cur, sig_ok, why, w_new, n_eff))
+        tried = scored
         ok = [c for c in tried if c[0] < BIC_THRESHOLD and c[3] >= MIN_RSS_REDUCTION and c[4]]
         if not ok:
             break
-        # candidates the data cannot tell apart (dBIC within TIE_BIC of the best): the one
-        # with fewer parameters (e.g. one neutral rudder angle rather than a drift per trial)
-        best = min(c[0] for c in ok)
-        close = [c for c in ok if c[0] <= best + TIE_BIC]
-        d_bic, cand, new, red, _, _ = min(close, key=lambda c: (c[2].k, c[0]))
+        n_ref = min(c[7] for c in ok)
+        score = {c[1]: n_ref * math.log(c[6]) + c[2].k * math.log(n_ref) for c in ok}
+        best = min(score.values())
+        # candidates the data cannot tell apart: the one with fewer parameters
+        close = [c for c in ok if score[c[1]] <= best + TIE_BIC]
+        d_bic, cand, new = min(close, key=lambda c: (c[2].k, score[c[1]]))[:3]
         steps.append({"effect": cand, "fit": new, "before": cur, "d_bic": d_bic,
                       "candidates": {c[1]: round(c[0], 1) for c in tried}})
         cur = new
@@ -556,7 +873,8 @@ def _concentration(trials: list[_Trial], fit: _Fit, gaps: dict) -> str:
     parts = []
     by_amp: dict[float, list[np.ndarray]] = {}
     by_side: dict[int, list[np.ndarray]] = {}
-    for tr, e in zip(trials, fit.resid):
+    for tr, m in zip(trials, fit.model_raw):
+        e = tr.heading_raw - m
         by_amp.setdefault(tr.amp_deg, []).append(e)
         by_side.setdefault(tr.first_side, []).append(e)
 
@@ -623,7 +941,7 @@ def _rows_for(vessel_id, step, effect, fit, before, trials, gaps, gaps_before, d
 
 
 def _on_frame(tr: _Trial, model: np.ndarray) -> np.ndarray:
-    return np.interp(tr.t_frame, tr.t, model)
+    return np.interp(tr.t_frame, tr.t_raw, model)
 
 
 def vessel_gaps(vessel, trials) -> GapReport:
@@ -645,29 +963,34 @@ def vessel_gaps(vessel, trials) -> GapReport:
     IdentificationError if no zigzag trial is usable.
     """
     vid = getattr(vessel, "id", "vessel")
+    zz = [(str(tid), fr, det) for tid, fr, det in trials if getattr(det, "kind", "zigzag") == "zigzag"]
+    # one fit grid for the vessel: FIT_DT_S, or the coarsest logging interval if coarser
+    dts = [float(np.median(np.diff(np.asarray(fr["t"], dtype=float)))) for _, fr, _ in zz if len(fr) > 1]
+    h = max([FIT_DT_S] + [d for d in dts if np.isfinite(d)])
     prepared = []
     skipped = []
-    for trial_id, frame, det in trials:
-        if getattr(det, "kind", "zigzag") != "zigzag":
-            continue
+    speeds = []
+    for trial_id, frame, det in zz:
         try:
-            prepared.append(_prepare(str(trial_id), frame, det))
+            prepared.append(_prepare(trial_id, frame, det, h))
         except IdentificationError as exc:
             skipped.append(str(exc))
+            continue
+        if prepared[-1].speed_cells is not None:
+            speeds.append(float(np.nanmedian(np.asarray(frame["speed_mps"], dtype=float))))
     if not prepared:
         raise IdentificationError(f"vessel {vid}: no usable zigzag trial for the model-gap workflow")
     L = float(getattr(vessel, "lpp_m", 100.0))
     U = float(getattr(vessel, "speed_mps", 7.0))
-    speeds = [np.median(tr.speed) for tr in prepared if tr.speed is not None]
     if speeds:
         U = float(np.median(speeds))
-    K0, T0 = _base_start(prepared, L, U)
+    K0, T0 = _base_start(prepared, L, U, h)
     rmax = max(float(np.percentile(np.abs(np.gradient(tr.heading, tr.t)), 98)) for tr in prepared)
     rmax = max(rmax, 0.05)
     scale = {"K": K0, "T": T0, "rmax": rmax}
-    base = _fit(_Spec(()), prepared, np.asarray([K0, T0] + [tr.r0_guess for tr in prepared]), scale,
-                max_nfev=60)
-    steps, final = _select(prepared, scale, base)
+    x0 = {"K": K0, "T": T0}
+    base = _fit(_Spec(()), prepared, x0, scale, h, max_nfev=60)
+    steps, final = _select(prepared, scale, base, h)
 
     base_gaps = _gaps(base, prepared)
     rows = _rows_for(vid, 0, "base", base, None, prepared, base_gaps, None, None,
@@ -720,7 +1043,7 @@ def vessel_gaps(vessel, trials) -> GapReport:
                  "(no further significant effect).")
     if skipped:
         lines.append("Skipped: " + "; ".join(skipped))
-    sims = {tr.trial_id: {"base": _on_frame(tr, base.model[i]), "extended": _on_frame(tr, final.model[i])}
+    sims = {tr.trial_id: {"base": _on_frame(tr, base.model_raw[i]), "extended": _on_frame(tr, final.model_raw[i])}
             for i, tr in enumerate(prepared)}
     return GapReport(rows=rows, narrative="\n".join(lines), simulations=sims,
                      effects=tuple(st["effect"] for st in steps), steps=out_steps)

@@ -49,6 +49,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from scipy.signal import lfilter
+
 from pipeline.physics.nomoto import _check_uniform, simulate_heading
 
 # --------------------------------------------------------------------------------------
@@ -646,3 +648,123 @@ def make_plant(effect: str | None, K: float, T: float, **kw):
         return WaveYawPlant(K, T, kw["amplitude_deg"], kw["period_s"], kw.get("phase_deg", 0.0),
                             kw.get("delta_r_deg", 0.0))
     raise ValueError(f"Parameter `effect`: unknown effect {effect!r}; known: {', '.join(EFFECT_NAMES)}")
+
+
+# --------------------------------------------------------------------------------------
+# Cell-average simulations on a coarse uniform grid (the model-gap fit, pipeline.gaps)
+# --------------------------------------------------------------------------------------
+
+
+def cell_average(t_nodes: np.ndarray, t_raw: np.ndarray, x_raw: np.ndarray,
+                 tau_s: float = 0.0) -> np.ndarray:
+    """Mean of ``x(t - tau)`` over each cell ``[t_nodes[k], t_nodes[k+1]]``.
+
+    x is taken linear between its (not necessarily uniform) samples ``t_raw`` and
+    held at ``x_raw[0]`` before the first one; the means are exact for that signal
+    (cumulative trapezoid, evaluated at the cell edges). t [s], tau_s [s] >= 0.
+    Returns an array of ``t_nodes.size - 1`` cell means (unit of x).
+
+    Notes
+    -----
+    On a grid coarser than the log, point samples of the rudder joined linearly
+    cut the corners of every rudder ramp; the heading integrates that error into a
+    random walk of steps ``K * area`` (0.03-0.1 deg per reversal at 1-3 s), which
+    a per-trial heading drift then "explains". Cell means keep the rudder
+    integral exact, so the heading error is only a transient of the yaw rate.
+    """
+    t_raw = np.asarray(t_raw, dtype=float)
+    x_raw = np.asarray(x_raw, dtype=float)
+    c = np.concatenate([[0.0], np.cumsum(0.5 * (x_raw[1:] + x_raw[:-1]) * np.diff(t_raw))])
+    q = np.asarray(t_nodes, dtype=float) - tau_s
+    cq = np.interp(q, t_raw, c)
+    before = q < t_raw[0]
+    cq[before] = x_raw[0] * (q[before] - t_raw[0])
+    after = q > t_raw[-1]
+    cq[after] = c[-1] + x_raw[-1] * (q[after] - t_raw[-1])
+    return np.diff(cq) / np.diff(t_nodes)
+
+
+def simulate_cells(h: float, ubar: np.ndarray, K: float, T: float,
+                   r0_deg_s: np.ndarray | float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """First-order Nomoto ``T r' + r = K u`` for an input constant over each cell.
+
+    Exact (zero-order hold of the cell means): ``a = exp(-h/T)``,
+    ``r[k+1] = a r[k] + K (1 - a) u[k]``, ``psi[k+1] = psi[k] + K h u[k] - T (r[k+1] - r[k])``.
+    h [s]; ubar (..., n-1) cell means [deg]; K [1/s]; T [s]; r0_deg_s broadcastable
+    to ubar.shape[:-1] [deg/s]. Returns psi (..., n) from 0 [deg] and r (..., n) [deg/s].
+    Vectorised over leading (batch) axes: one lfilter call.
+    """
+    u = np.asarray(ubar, dtype=float)
+    a = math.exp(-h / T)
+    r0 = np.broadcast_to(np.asarray(r0_deg_s, dtype=float), u.shape[:-1])
+    # y[k] = r[k+1]: y[k] = a y[k-1] + K (1 - a) u[k], y[-1] = r0
+    rr, _ = lfilter([K * (-math.expm1(-h / T))], [1.0, -a], u, axis=-1, zi=(a * r0)[..., None])
+    r = np.concatenate([r0[..., None], rr], axis=-1)
+    psi = np.zeros(r.shape)
+    psi[..., 1:] = K * h * np.cumsum(u, axis=-1)
+    psi -= T * (r - r0[..., None])
+    return psi, r
+
+
+def simulate_cells_second_order(h, ubar, K, T1, T2, T3, r0_deg_s=0.0):
+    """Nomoto's second-order model for cell-constant input: two exact first-order
+    branches (:func:`second_order_split`), the initial yaw rate on the T1 branch.
+    Returns (psi from 0 [deg], r [deg/s]), shapes as :func:`simulate_cells`."""
+    K1, Ta, K2, Tb = second_order_split(K, T1, T2, T3)
+    pa, ra = simulate_cells(h, ubar, K1, Ta, r0_deg_s)
+    pb, rb = simulate_cells(h, ubar, K2, Tb, 0.0)
+    return pa + pb, ra + rb
+
+
+def rk4_cells(h: float, ubar: np.ndarray, K: np.ndarray, T: np.ndarray, alpha: np.ndarray,
+              r0_deg_s: np.ndarray, gain: np.ndarray | None = None,
+              n_sub: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """Batched RK4 of Norrbin's ``T r' + r + alpha r^3 = K u`` with cell-constant input.
+
+    ubar (B, n-1) cell means [deg]; K [1/s], T [s], alpha [s^2/deg^2], r0 [deg/s]
+    of shape (B,); ``gain`` (B, n-1) optional speed factor q per cell with
+    ``K q^1`` and ``T / q`` already raised to the exponent by the caller: pass
+    ``kq = (U/U0)^p`` and the model uses ``K kq`` and ``T / kq``.
+    One Python loop over the cells serves the whole batch (trials x finite-
+    difference copies). Returns psi (B, n) from 0 [deg], r (B, n) [deg/s].
+
+    Notes
+    -----
+    Norrbin (1963); Fossen (2011) §7.2. Fixed-step classical RK4, ``n_sub``
+    sub-steps per cell (:func:`_n_sub`).
+    """
+    u = np.asarray(ubar, dtype=float)
+    B, m = u.shape
+    K = np.broadcast_to(np.asarray(K, dtype=float), (B,))
+    T = np.broadcast_to(np.asarray(T, dtype=float), (B,))
+    al = np.broadcast_to(np.asarray(alpha, dtype=float), (B,))
+    r = np.empty((B, m + 1))
+    psi = np.empty((B, m + 1))
+    rk = np.array(np.broadcast_to(np.asarray(r0_deg_s, dtype=float), (B,)), dtype=float)
+    pk = np.zeros(B)
+    r[:, 0] = rk
+    psi[:, 0] = 0.0
+    hs = h / n_sub
+    if gain is None:
+        ku = (K[:, None] * u).T.copy()  # (m, B)
+        invT = np.broadcast_to(1.0 / T, (m, B))
+    else:
+        g = np.asarray(gain, dtype=float)
+        ku = (K[:, None] * g * u).T.copy()
+        invT = (g / T[:, None]).T.copy()
+    aT = al[None, :] * invT
+    for k in range(m):
+        c, it, at = ku[k], invT[k], aT[k]
+        for _ in range(n_sub):
+            k1 = c * it - rk * it - at * rk * rk * rk
+            ra = rk + (0.5 * hs) * k1
+            k2 = c * it - ra * it - at * ra * ra * ra
+            rb = rk + (0.5 * hs) * k2
+            k3 = c * it - rb * it - at * rb * rb * rb
+            rc = rk + hs * k3
+            k4 = c * it - rc * it - at * rc * rc * rc
+            pk = pk + (hs / 6.0) * (rk + 2.0 * ra + 2.0 * rb + rc)
+            rk = rk + (hs / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        r[:, k + 1] = rk
+        psi[:, k + 1] = pk
+    return psi, r
