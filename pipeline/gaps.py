@@ -784,8 +784,6 @@ def _select(trials: list[_Trial], scale: dict, base: _Fit, h: float) -> tuple[li
                 continue
             spec = _Spec(cur.spec.effects + (cand,))
             try:
-                if spec.core != "lti" and not _screen(spec, trials, x0, scale, h, cur):
-                    continue
                 new = _fit(spec, trials, x0, scale, h)
             except (ValueError, FloatingPointError, np.linalg.LinAlgError):
                 continue
