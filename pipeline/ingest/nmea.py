@@ -4,9 +4,12 @@ The file is one ``uint8`` array. Line bounds come from the newline positions;
 the ``$``/``!``, ``*``, ``,`` and ``\\`` of every line are found with
 ``np.searchsorted`` over the positions of those bytes; checksums are XORs of a
 running XOR over 64-bit words (the XOR of ``buf[a:b]`` is ``px(b) ^ px(a)``);
-numeric fields are decoded from a right-aligned byte matrix with one
-matrix-vector product (exactly as ``float(text)`` would: an integer mantissa
-divided by a power of ten). A 28,800-line trial parses in a few milliseconds.
+all numeric fields of the file are decoded in one call, a 64-bit word per
+number for up to 8 characters (SWAR), a right-aligned byte matrix with one
+matrix-vector product beyond (exactly as ``float(text)`` would: an integer
+mantissa divided by a power of ten). ISO stamps are checked and decoded byte
+by byte (never through numpy's string conversion). A 28,800-line trial parses
+in about 20 ms on one core of the 2-core box (bench/bench_ingest.py).
 
 Time per line, in order of precedence (DESIGN.md §3):
 
