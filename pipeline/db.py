@@ -142,17 +142,22 @@ def _frame(con, table: str, rows: Iterable[Mapping]) -> pd.DataFrame:
     return df[cols]
 
 
+def _insert(con, table: str, df: pd.DataFrame, verb: str) -> int:
+    con.register("_rows_df", df)
+    try:
+        con.execute(f"{verb} INTO {table} BY NAME SELECT * FROM _rows_df")
+    finally:
+        con.unregister("_rows_df")
+    return len(df)
+
+
 def upsert(con, table: str, rows: list[Mapping], key: list[str]) -> int:
-    """INSERT OR REPLACE rows BY NAME (deduplicated on ``key``, last wins)."""
+    """INSERT OR REPLACE rows BY NAME (deduplicated on ``key``, last wins: DuckDB would
+    silently keep the first of duplicate keys in one batch, LIBRARY_NOTES.md)."""
     if not rows:
         return 0
-    df = _frame(con, table, rows).drop_duplicates(subset=key, keep="last")
-    con.register("_upsert_df", df)
-    try:
-        con.execute(f"INSERT OR REPLACE INTO {table} BY NAME SELECT * FROM _upsert_df")
-    finally:
-        con.unregister("_upsert_df")
-    return len(df)
+    return _insert(con, table, _frame(con, table, rows).drop_duplicates(subset=key, keep="last"),
+                   "INSERT OR REPLACE")
 
 
 def replace_children(con, table: str, where_col: str, ids: list[str], rows: list[Mapping]) -> int:
@@ -161,10 +166,4 @@ def replace_children(con, table: str, where_col: str, ids: list[str], rows: list
         con.execute(f"DELETE FROM {table} WHERE {where_col} IN (SELECT unnest(?))", [list(ids)])
     if not rows:
         return 0
-    df = _frame(con, table, rows)
-    con.register("_child_df", df)
-    try:
-        con.execute(f"INSERT INTO {table} BY NAME SELECT * FROM _child_df")
-    finally:
-        con.unregister("_child_df")
-    return len(df)
+    return _insert(con, table, _frame(con, table, rows), "INSERT")
