@@ -4,6 +4,7 @@ TAG/ISO/RMC time sources, checksums, CRLF/LF, and the canonical frame."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pynmea2
@@ -49,6 +50,38 @@ def test_every_field_equals_pynmea2():
     lines = _realistic_lines()
     res = parse_nmea(("\r\n".join(lines) + "\r\n").encode())
     assert res.lines_bad == 0 and res.lines_total == len(lines)
+    assert _compare_with_pynmea2(res, lines) == len(lines)  # every line of the log compared
+
+
+SAMPLE = Path(__file__).resolve().parents[1] / "sample_trials"
+SAMPLE_NMEA = sorted(p for p in SAMPLE.rglob("*") if p.suffix in (".nmea", ".log", ".txt")
+                     and p.stat().st_size > 0 and "garbage" not in p.name)
+
+
+@pytest.mark.parametrize("path", SAMPLE_NMEA, ids=lambda p: p.name)
+def test_sample_nmea_files_every_field_equals_pynmea2(path):
+    """Issue #2: on the committed sample NMEA files every parsed field equals pynmea2's."""
+    data = path.read_bytes()
+    res = parse_nmea(data)
+    lines = [ln for ln in data.decode("ascii", "replace").splitlines() if ln.strip()]
+    assert res.lines_total == len(lines)
+    # a line before the sentence may be a TAG block (\...\) or an ISO time: pynmea2 gets the sentence
+    sentences = ["$" + ln.split("$", 1)[1] if "$" in ln else ln for ln in lines]
+    good = [i for i, s in enumerate(sentences) if _pynmea2_ok(s)]
+    assert len(good) == len(lines) - res.lines_bad  # the same lines pass the checksum
+    assert _compare_with_pynmea2(res, sentences) == len(good) - res.lines_other
+
+
+def _pynmea2_ok(sentence: str) -> bool:
+    try:
+        pynmea2.parse(sentence, check=True)
+        return True
+    except (pynmea2.ParseError, pynmea2.ChecksumError, ValueError, AttributeError):
+        return False
+
+
+def _compare_with_pynmea2(res, lines) -> int:
+    """Compare every parsed sentence of ``res`` with pynmea2 on the same line; return the count."""
     checked = 0
     for name, d in res.sentences.items():
         for j, line_no in enumerate(d["line"]):
@@ -95,7 +128,7 @@ def test_every_field_equals_pynmea2():
                 # RMC fix time: microseconds of a float64 unix time (1e-6 s)
                 assert _same(ours, theirs) or abs(ours - theirs) < 1e-6, (name, lines[line_no], ours, theirs)
             checked += 1
-    assert checked == len(lines)  # every line of the log compared
+    return checked
 
 
 def test_ths_and_statuses():
