@@ -175,3 +175,40 @@ def test_schema_version_newer_than_the_code_is_refused(tmp_path):
     con.close()
     with pytest.raises(db.DatabaseError, match="newer than this seatrial"):
         db.open_database(path)
+
+
+def test_noop_rerun_over_1000_files_is_fast(tmp_path):
+    """Issue #7: an unchanged archive of 1000 files is a no-op in under 2 s."""
+    from pipeline.physics.zigzag import LinearNomoto
+    from pipeline.simulate import simulate_zigzag_record, write_canonical_csv, write_sidecar, write_vessel_toml
+    from archive_helpers import VESSEL
+
+    rec = simulate_zigzag_record(LinearNomoto(0.08, 40.0), 10, 10, rate_hz=0.5, n_executes=3,
+                                 rng=np.random.default_rng(0))
+    arch = tmp_path / "arch"
+    n_vessels, per_vessel = 10, 50  # 10 vessel.toml + 490 trials + 500 sidecars = 1000 files
+    for v in range(n_vessels):
+        vid = f"v{v:02d}"
+        write_vessel_toml(arch / vid / "vessel.toml", dict(VESSEL, id=vid))
+        for k in range(per_vessel - 1):
+            write_canonical_csv(arch / vid / f"{vid}-t{k:03d}.csv", rec)
+            write_sidecar(arch / vid / f"{vid}-t{k:03d}.toml", {"kind": "zigzag", "rudder_deg": 10.0})
+        (arch / vid / "notes.toml").write_text("orphan = true\n")
+    assert sum(1 for p in arch.rglob("*") if p.is_file()) == 1000
+    out = tmp_path / "out"
+    first = _run(arch, out, executor="local", workers=2, traces="none", gaps=False)
+    assert first.ingested == 490
+    t0 = time.perf_counter()
+    second = _run(arch, out, executor="local", workers=2, traces="none", gaps=False)
+    elapsed = time.perf_counter() - t0
+    assert second.unchanged == 1000 and second.ingested == 0
+    assert elapsed < 2.0, f"no-op run took {elapsed:.2f} s"
+
+
+def test_schema_version_older_without_migration_stops_with_advice(tmp_path):
+    path = tmp_path / "fleet.duckdb"
+    con = db.open_database(path)
+    con.execute("UPDATE schema_meta SET value = '0' WHERE key = 'version'")
+    con.close()
+    with pytest.raises(db.DatabaseError, match="no migration .* move the output folder aside"):
+        db.open_database(path)
