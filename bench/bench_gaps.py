@@ -101,6 +101,37 @@ def synthetic_vessel(effect: str | None, magnitude: float, seed: int,
     return _Vessel(), trials
 
 
+# sample-archive ships (sample_trials/README.md): (K [1/s], T [s], speed [m/s])
+ARCHIVE_SHIPS = {"cargo-a": (0.10227, 43.02, 7.670), "tanker-b": (0.05533, 97.60, 8.483),
+                 "tanker-c": (0.03669, 165.73, 8.025), "container-d": (0.11235, 37.03, 10.803)}
+
+
+def archive_vessel(K: float, T: float, delta_r: float, seed: int, *, speed_mps: float = 8.0,
+                   rate_hz: float = 2.0, n_trials: int = 4, n_executes: int = 9,
+                   duration_s: float | None = None, lpp_m: float = 150.0):
+    """(vessel, trials) built like sample_trials/: closed-loop first-order zigzags of
+    :func:`pipeline.simulate.simulate_zigzag_record` with delta_r, 10/10 and 20/20 on
+    both first sides (cycled for more trials), helmsman delay 0.5-3 s, the archive's
+    sensor noise; canonical frames as ingest writes them."""
+    from pipeline.physics.zigzag import LinearNomoto
+    from pipeline.simulate import simulate_zigzag_record
+
+    rng = np.random.default_rng(seed)
+    plant = LinearNomoto(K, T, delta_r)
+    runs = [(10.0, 1), (10.0, -1), (20.0, 1), (20.0, -1)]
+    trials = []
+    for j in range(n_trials):
+        d, side = runs[j % 4]
+        rec = simulate_zigzag_record(plant, d, d, first_side=side, rate_hz=rate_hz, rng=rng,
+                                     n_executes=n_executes, duration_s=duration_s,
+                                     helmsman_delay_s=(0.5, 3.0), speed_mps=speed_mps)
+        frame = pd.DataFrame({"t": rec.t, "heading_deg": np.unwrap(rec.heading_deg, period=360.0),
+                              "rudder_deg": rec.rudder_deg, "yaw_rate_deg_s": rec.rot_deg_min / 60.0,
+                              "speed_mps": rec.speed_kn * 0.5144})
+        trials.append((f"a{seed}_{j}_{d:g}{'s' if side > 0 else 'p'}", frame, _Det("zigzag", d, d, side)))
+    return _Vessel("archive", lpp_m, speed_mps), trials
+
+
 def run_case(effect, magnitude, seed):
     from pipeline.gaps import vessel_gaps
 

@@ -47,6 +47,8 @@ MAX_STEPS = 4
 MAX_RK4_SUB = 16  # RK4 sub-steps per fit cell (bounds the cost of a very stiff cubic)
 TIE_BIC = 10.0  # dBIC difference below which two candidates are indistinguishable
 FIT_DT_S = 1.0  # fit grid [s]: heading dynamics with T >= 10 s need no more; gaps are validated at the logged rate
+COARSE_MAX_S = 4.0  # largest cell [s] of the coarse grid the RK4 cores are fitted on (at most T/15)
+POLISH_NFEV = 3  # evaluations on the common grid after a coarse-grid fit
 
 
 @dataclass(frozen=True)
@@ -234,6 +236,7 @@ class _Fit:
     lin: list[np.ndarray]  # per trial [offset, (drift), (sin, cos)]
     lin_se: list[np.ndarray]
     model_raw: list[np.ndarray] = field(default_factory=list)  # on the logged instants
+    polished: bool = True  # False: coarse-grid optimum only (see _fit)
     rms_raw: float = float("nan")  # heading RMS error at the full logged rate
 
     def params(self) -> dict[str, float]:
@@ -273,8 +276,9 @@ def _row(col: np.ndarray, i: int, n: int) -> np.ndarray:
 class _Problem:
     """One model spec on one vessel's trials: simulation, projection, residuals."""
 
-    def __init__(self, spec: _Spec, trials: list[_Trial], h: float):
+    def __init__(self, spec: _Spec, trials: list[_Trial], h: float, sub_frac: float = 0.1):
         self.spec, self.trials, self.h = spec, trials, h
+        self.sub_frac = sub_frac  # sub-step of the cubic integrator / its time constant
         self.N = len(trials)
         self.sizes = [tr.n for tr in trials]
         self.m = max(self.sizes)
@@ -308,16 +312,26 @@ class _Problem:
         return U
 
     def _rk4_sub(self, K, T, alpha) -> int:
-        ku = float(np.max(np.abs(K)) * max(np.max(np.abs(self.U)), 1.0))
+        """Sub-steps per cell of the exponential integrator (fx.etd_cells).
+
+        Its linear part is exact, so only the cubic's stiffness counts: the local
+        rate 3 alpha r^2 / T. ETDRK2's heading error grows with the square of the
+        sub-step: 0.1 of that time constant keeps it below ~0.008 deg over a 480 s
+        20/20 zigzag with alpha = 0.3 (measured, tests/test_effects.py); the coarse
+        search of :func:`_fit` uses 1.0 (stable, ~1 deg there: it only has to find the
+        neighbourhood of the optimum), the polish and scoring on the common
+        grid 0.1."""
         a = float(np.max(alpha))
-        r_scale = min(ku, (ku / a) ** (1.0 / 3.0)) if a > 0 else ku
+        if a <= 0:
+            return 1
+        ku = float(np.max(np.abs(K)) * max(np.max(np.abs(self.U)), 1.0))
+        r_scale = min(ku, (ku / a) ** (1.0 / 3.0))
         T_min = float(np.min(T))
         if "speed_loss" in self.spec.effects:
             T_min /= float(np.max(self.S)) ** 5  # |exponent| <= 5 bound, conservative
             T_min = max(T_min, 0.5 * float(np.min(T)))
-        # classical RK4 is accurate to ~1e-4 per step at h = 0.4 T_eff (stable below 2.8 T_eff)
-        t_eff = T_min / (1.0 + 3.0 * max(a, 0.0) * r_scale ** 2)
-        return int(min(max(1, math.ceil(self.h / (0.4 * max(t_eff, 1e-6)))), MAX_RK4_SUB))
+        t_nl = T_min / (3.0 * a * r_scale ** 2)
+        return int(min(max(1, math.ceil(self.h / (self.sub_frac * max(t_nl, 1e-6)))), MAX_RK4_SUB))
 
     def simulate(self, thetas: list[np.ndarray]) -> list[tuple[np.ndarray, np.ndarray | None, np.ndarray | None]]:
         """For each theta: (forced heading (N, m), delta_r column or None, r0 column or None).
@@ -353,7 +367,7 @@ class _Problem:
             if "speed_loss" in self.spec.effects:
                 g.append(self.S ** p["exponent"])
         K, T, al = np.concatenate(K), np.concatenate(T), np.concatenate(al)
-        psi, _ = fx.rk4_cells(self.h, np.concatenate(rows_u), K, T, al, np.concatenate(rows_r0),
+        psi, _ = fx.etd_cells(self.h, np.concatenate(rows_u), K, T, al, np.concatenate(rows_r0),
                               np.concatenate(g) if g else None, self._rk4_sub(K, T, al))
         return [(psi[c * self.N:(c + 1) * self.N], None, None) for c in range(len(P))]
 
@@ -368,7 +382,7 @@ class _Problem:
             K.append(np.full(3 * N, p["K"])); T.append(np.full(3 * N, p["T"]))
         r0 = np.tile(np.concatenate([np.zeros(2 * N), np.ones(N)]), len(P))
         K = np.concatenate(K); T = np.concatenate(T)
-        psi, _ = fx.rk4_cells(self.h, np.concatenate(rows_u), K, T, np.zeros(K.size), r0,
+        psi, _ = fx.etd_cells(self.h, np.concatenate(rows_u), K, T, np.zeros(K.size), r0,
                               np.concatenate(g), self._rk4_sub(K, T, np.zeros(1)))
         out = []
         for c in range(len(P)):
@@ -388,35 +402,44 @@ class _Problem:
         return np.column_stack(cols)
 
     def solve(self, theta: np.ndarray, sim) -> dict:
-        """Linear parameters for one theta; residuals and model per trial."""
+        """Linear parameters for one theta; residuals and model per trial.
+
+        Per trial the few columns A (r0 response, offset, drift, wave pair) are
+        projected out through their Gram matrix (at most 5 x 5, columns of order
+        one: well conditioned); the shared delta_r column last, over all trials.
+        """
         p = dict(zip(self.tnames, theta))
         f, gcol, qcol = sim
-        Q, z, gp, B = [], [], [], []
+        zc, gc, B, Cz, Cg = [], [], [], [], []
         for i, tr in enumerate(self.trials):
             n = tr.n
             A = self._trial_cols(i, p)
             if qcol is not None:
                 A = np.column_stack([_row(qcol, i, n), A])
             B.append(A)
-            q, _ = np.linalg.qr(A)
-            Q.append(q)
             zi = tr.heading - f[i, :n]
-            z.append(zi - q @ (q.T @ zi))
+            R = np.column_stack([zi, _row(gcol, i, n)]) if gcol is not None else zi[:, None]
+            G = A.T @ A
+            try:
+                C = np.linalg.solve(G, A.T @ R)
+            except np.linalg.LinAlgError:
+                C = np.linalg.lstsq(A, R, rcond=None)[0]
+            E = R - A @ C  # projected rhs
+            zc.append(E[:, 0]); Cz.append(C[:, 0])
             if gcol is not None:
-                gi = _row(gcol, i, n)
-                gp.append(gi - q @ (q.T @ gi))
+                gc.append(E[:, 1]); Cg.append(C[:, 1])
         dr = 0.0
         if gcol is not None:
-            den = sum(float(v @ v) for v in gp)
-            dr = sum(float(a @ b) for a, b in zip(gp, z)) / den if den > 0 else 0.0
+            den = sum(float(v @ v) for v in gc)
+            dr = sum(float(a @ b) for a, b in zip(gc, zc)) / den if den > 0 else 0.0
         resid, model, coefs = [], [], []
         for i, tr in enumerate(self.trials):
-            n = tr.n
-            e = z[i] - dr * gp[i] if gcol is not None else z[i]
-            fit_i = tr.heading - e
-            base_i = f[i, :n] + (dr * _row(gcol, i, n) if gcol is not None else 0.0)
-            coef, *_ = np.linalg.lstsq(B[i], fit_i - base_i, rcond=None)
-            resid.append(e); model.append(fit_i); coefs.append(coef)
+            if gcol is not None:
+                e = zc[i] - dr * gc[i]
+                coef = Cz[i] - dr * Cg[i]
+            else:
+                e, coef = zc[i], Cz[i]
+            resid.append(e); model.append(tr.heading - e); coefs.append(coef)
         return {"resid": resid, "model": model, "coef": coefs, "dr": dr, "B": B, "gcol": gcol}
 
     def residual(self, theta: np.ndarray) -> np.ndarray:
@@ -525,15 +548,70 @@ def _whiten(resid: list[np.ndarray], q: float) -> tuple[float, float]:
     return rss, n_eff
 
 
-def _fit(spec: _Spec, trials: list[_Trial], x0: dict, scale: dict, h: float, max_nfev: int = 30) -> _Fit:
+def _coarse_factor(spec: _Spec, trials: list[_Trial], x0: dict, h: float) -> int:
+    """Cells of the fine grid merged into one cell of the coarse RK4 fit grid.
+
+    The RK4 cores (Norrbin, speed loss) are a Python loop over cells, so their cost
+    is the number of cells. A cell of at most T/15 (and at most COARSE_MAX_S) loses
+    nothing the fit can see: the cell means keep the rudder integral exact and the
+    yaw rate changes by less than 7 % of its transient within a cell.
+    """
+    if spec.core == "lti" or not np.isfinite(x0.get("T", np.nan)):
+        return 1
+    hc = min(COARSE_MAX_S, float(x0["T"]) / 15.0)
+    f = int(math.floor(hc / h + 1e-9))
+    return max(1, min(f, min(tr.n for tr in trials) // 40))
+
+
+def _coarsen(tr: _Trial, f: int) -> _Trial:
+    """The trial on every f-th node of its grid; cell means averaged exactly."""
+    nc = (tr.n - 1) // f + 1
+    m = (nc - 1) * f
+    ub = tr.ubar[:m].reshape(nc - 1, f).mean(axis=1)
+    sp = None if tr.speed_cells is None else tr.speed_cells[:m].reshape(nc - 1, f).mean(axis=1)
+    return _Trial(tr.trial_id, tr.t[:m + 1:f], tr.heading[:m + 1:f], ub, tr.t_raw, tr.rudder_raw,
+                  tr.heading_raw, sp, tr.speed_varies, tr.t_frame, tr.amp_deg, tr.trigger_deg,
+                  tr.first_side, tr.r0_guess, tr.psi0, tr.hc_start, tr.hc_side)
+
+
+def _fit(spec: _Spec, trials: list[_Trial], x0: dict, scale: dict, h: float, max_nfev: int = 30,
+         rss_ref: float | None = None) -> _Fit:
+    """Output-error fit of one model spec on all trials (variable projection).
+
+    RK4-core specs are fitted on a coarse grid (:func:`_coarse_factor`), then
+    polished on the common grid. With ``rss_ref`` (the current model's RSS) the
+    polish is skipped when the coarse optimum, evaluated on the common grid,
+    removes less than half the RSS floor: the candidate is still scored, on that
+    (conservative) RSS; :func:`_select` polishes it should it win.
+    """
     prob = _Problem(spec, trials, h)
     lo, hi, sc = _bounds(prob.tnames, scale, h)
     th0 = np.array([x0[nm] for nm in prob.tnames], dtype=float)
     th0 = np.clip(th0, lo + 1e-9 * sc, hi - 1e-9 * sc)
-    jac = (lambda th: prob.jac(th, lo, hi, sc)) if spec.core != "lti" else "2-point"
-    sol = least_squares(prob.residual, th0, jac=jac, bounds=(lo, hi), x_scale=sc, method="trf",
-                        max_nfev=max_nfev, xtol=1e-8, ftol=1e-10)
-    th = sol.x
+    f = _coarse_factor(spec, trials, x0, h)
+    nfev_fine = max_nfev
+    if f > 1:
+        # fit on the coarse grid, then polish and score on the vessel's common grid
+        # (every candidate's RSS and whitening on the same samples)
+        cprob = _Problem(spec, [_coarsen(tr, f) for tr in trials], f * h, sub_frac=1.0)
+        csol = least_squares(cprob.residual, th0, jac=lambda th: cprob.jac(th, lo, hi, sc),
+                             bounds=(lo, hi), x_scale=sc, method="trf", max_nfev=max_nfev,
+                             xtol=1e-8, ftol=1e-10)
+        th0 = np.clip(csol.x, lo + 1e-9 * sc, hi - 1e-9 * sc)
+        nfev_fine = POLISH_NFEV
+    polished = True
+    if f > 1 and rss_ref is not None:
+        J, e0 = prob.jac(th0, lo, hi, sc, with_f0=True)
+        if 1.0 - float(e0 @ e0) / rss_ref < 0.5 * MIN_RSS_REDUCTION:
+            polished = False
+    if polished:
+        jac = (lambda th: prob.jac(th, lo, hi, sc)) if spec.core != "lti" else "2-point"
+        sol = least_squares(prob.residual, th0, jac=jac, bounds=(lo, hi), x_scale=sc, method="trf",
+                            max_nfev=nfev_fine, xtol=1e-8, ftol=1e-10)
+        th = sol.x
+        J = sol.jac if isinstance(sol.jac, np.ndarray) else prob.jac(th, lo, hi, sc)
+    else:
+        th = th0
     sim = prob.simulate([th])[0]
     res = prob.solve(th, sim)
     resid = res["resid"]
@@ -547,7 +625,6 @@ def _fit(spec: _Spec, trials: list[_Trial], x0: dict, scale: dict, h: float, max
     infl = n / n_eff
     s2 = rss / max(n - k, 1)
     # standard errors: theta from the projected Jacobian; linear parameters from the full design
-    J = sol.jac if isinstance(sol.jac, np.ndarray) else prob.jac(th, lo, hi, sc)
     se_th = np.sqrt(np.clip(np.diag(np.linalg.pinv(J.T @ J)), 0, None) * s2 * infl)
     blocks, lin_idx = [], []
     col = 0
@@ -578,6 +655,7 @@ def _fit(spec: _Spec, trials: list[_Trial], x0: dict, scale: dict, h: float, max
     x = np.array([p_th[kk] for kk in keys])
     se = np.array([s_th[kk] for kk in keys])
     fit = _Fit(spec, x, names, se, rss, n, k, n_eff, resid, res["model"], lin, lin_se)
+    fit.polished = polished
     _validate_full_rate(fit, trials)
     return fit
 
@@ -784,7 +862,7 @@ def _select(trials: list[_Trial], scale: dict, base: _Fit, h: float) -> tuple[li
                 continue
             spec = _Spec(cur.spec.effects + (cand,))
             try:
-                new = _fit(spec, trials, x0, scale, h)
+                new = _fit(spec, trials, x0, scale, h, rss_ref=cur.rss)
             except (ValueError, FloatingPointError, np.linalg.LinAlgError):
                 continue
             if not np.isfinite(new.rss) or new.rss <= 0:
@@ -820,6 +898,10 @@ def _select(trials: list[_Trial], scale: dict, base: _Fit, h: float) -> tuple[li
         # candidates the data cannot tell apart: the one with fewer parameters
         close = [c for c in ok if score[c[1]] <= best + TIE_BIC]
         d_bic, cand, new = min(close, key=lambda c: (c[2].k, score[c[1]]))[:3]
+        if not new.polished:  # scored on its coarse optimum: polish before reporting
+            x0 = dict(zip(new.names, new.x[:len(new.names)]))
+            x0.update({f"r0_{i}": float(new.x[len(new.names) + i]) for i in range(len(trials))})
+            new = _fit(new.spec, trials, x0, scale, h)
         steps.append({"effect": cand, "fit": new, "before": cur, "d_bic": d_bic,
                       "candidates": {c[1]: round(c[0], 1) for c in tried}})
         cur = new

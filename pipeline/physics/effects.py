@@ -716,55 +716,77 @@ def simulate_cells_second_order(h, ubar, K, T1, T2, T3, r0_deg_s=0.0):
     return pa + pb, ra + rb
 
 
-def rk4_cells(h: float, ubar: np.ndarray, K: np.ndarray, T: np.ndarray, alpha: np.ndarray,
+def etd_cells(h: float, ubar: np.ndarray, K: np.ndarray, T: np.ndarray, alpha: np.ndarray,
               r0_deg_s: np.ndarray, gain: np.ndarray | None = None,
               n_sub: int = 1) -> tuple[np.ndarray, np.ndarray]:
-    """Batched RK4 of Norrbin's ``T r' + r + alpha r^3 = K u`` with cell-constant input.
+    """Batched exponential integrator of Norrbin's ``T r' + r + alpha r^3 = K u``
+    with cell-constant input u and optional cell-constant speed factor.
 
     ubar (B, n-1) cell means [deg]; K [1/s], T [s], alpha [s^2/deg^2], r0 [deg/s]
-    of shape (B,); ``gain`` (B, n-1) optional speed factor q per cell with
-    ``K q^1`` and ``T / q`` already raised to the exponent by the caller: pass
-    ``kq = (U/U0)^p`` and the model uses ``K kq`` and ``T / kq``.
-    One Python loop over the cells serves the whole batch (trials x finite-
-    difference copies). Returns psi (B, n) from 0 [deg], r (B, n) [deg/s].
+    of shape (B,); ``gain`` (B, n-1) optional speed factor q per cell (already
+    raised to the exponent by the caller): the model uses ``K q`` and ``T / q``.
+    Returns psi (B, n) from 0 [deg], r (B, n) [deg/s].
 
     Notes
     -----
-    Norrbin (1963); Fossen (2011) §7.2. Fixed-step classical RK4, ``n_sub``
-    sub-steps per cell (:func:`_n_sub`).
+    Norrbin (1963); Fossen (2011) §7.2. The linear part is integrated exactly
+    (``a = exp(-h/T)``, the zero-order hold of :func:`simulate_cells`), the cubic
+    by the second-order exponential Runge-Kutta scheme ETDRK2 of Cox & Matthews
+    (2002, J. Comput. Phys. 176, eq. 22)::
+
+        a_k   = a r_k + (1 - a) (K u - alpha r_k^3)
+        r_k+1 = a_k - alpha (a_k^3 - r_k^3) (T/h) (a - 1 + h/T)
+
+    and ``psi_k+1 - psi_k = K u h - T (r_k+1 - r_k) - alpha h (r_k^3 + r_k+1^3)/2``
+    (the integral of the ODE). With alpha = 0 and no gain it is exactly
+    :func:`simulate_cells`; with a gain it is exact per cell for the
+    linear time-varying model. ``n_sub`` sub-steps per cell bound the cubic's
+    stiffness (``3 alpha r^2 h / T`` small). About half the array operations of
+    a classical RK4 step: the loop over cells is the cost of the Norrbin fit.
     """
     u = np.asarray(ubar, dtype=float)
     B, m = u.shape
     K = np.broadcast_to(np.asarray(K, dtype=float), (B,))
     T = np.broadcast_to(np.asarray(T, dtype=float), (B,))
     al = np.broadcast_to(np.asarray(alpha, dtype=float), (B,))
-    r = np.empty((B, m + 1))
-    psi = np.empty((B, m + 1))
-    rk = np.array(np.broadcast_to(np.asarray(r0_deg_s, dtype=float), (B,)), dtype=float)
-    pk = np.zeros(B)
-    r[:, 0] = rk
-    psi[:, 0] = 0.0
     hs = h / n_sub
     if gain is None:
-        ku = (K[:, None] * u).T.copy()  # (m, B)
-        invT = np.broadcast_to(1.0 / T, (m, B))
+        c = (K[:, None] * u).T  # (m, B)
+        Tk = np.broadcast_to(T, (m, B))
     else:
         g = np.asarray(gain, dtype=float)
-        ku = (K[:, None] * g * u).T.copy()
-        invT = (g / T[:, None]).T.copy()
-    aT = al[None, :] * invT
+        c = (K[:, None] * g * u).T
+        Tk = (T[:, None] / g).T
+    a = np.exp(-hs / Tk)
+    one_a = -np.expm1(-hs / Tk)
+    alw = al[None, :] * (Tk / hs) * (hs / Tk - one_a)  # alpha (T/h)(a - 1 + h/T)
+    alw = np.broadcast_to(alw, (m, B))
+    cmix = np.ascontiguousarray(one_a * c)
+    amix = np.ascontiguousarray(np.broadcast_to(one_a * al[None, :], (m, B)))
+    a = np.ascontiguousarray(np.broadcast_to(a, (m, B)))
+    ch = np.ascontiguousarray(c * hs)
+    Tk = np.ascontiguousarray(Tk)
+    hal = 0.5 * hs * al
+    r = np.empty((m + 1, B))
+    psi = np.empty((m + 1, B))
+    rk = np.array(np.broadcast_to(np.asarray(r0_deg_s, dtype=float), (B,)), dtype=float)
+    pk = np.zeros(B)
+    r[0] = rk
+    psi[0] = 0.0
+    cubic = bool(np.any(al != 0.0))
     for k in range(m):
-        c, it, at = ku[k], invT[k], aT[k]
+        ak_, cm, am, aw, chk, tk = a[k], cmix[k], amix[k], alw[k], ch[k], Tk[k]
         for _ in range(n_sub):
-            k1 = c * it - rk * it - at * rk * rk * rk
-            ra = rk + (0.5 * hs) * k1
-            k2 = c * it - ra * it - at * ra * ra * ra
-            rb = rk + (0.5 * hs) * k2
-            k3 = c * it - rb * it - at * rb * rb * rb
-            rc = rk + hs * k3
-            k4 = c * it - rc * it - at * rc * rc * rc
-            pk = pk + (hs / 6.0) * (rk + 2.0 * ra + 2.0 * rb + rc)
-            rk = rk + (hs / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-        r[:, k + 1] = rk
-        psi[:, k + 1] = pk
-    return psi, r
+            if cubic:
+                r3 = rk * rk * rk
+                x = ak_ * rk + cm - am * r3
+                x3 = x * x * x
+                rn = x - aw * (x3 - r3)
+                pk = pk + chk - tk * (rn - rk) - hal * (r3 + rn * rn * rn)
+            else:
+                rn = ak_ * rk + cm
+                pk = pk + chk - tk * (rn - rk)
+            rk = rn
+        r[k + 1] = rk
+        psi[k + 1] = pk
+    return psi.T.copy(), r.T.copy()
