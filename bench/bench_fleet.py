@@ -32,10 +32,12 @@ def _simulate(root: Path, n_trials: int, seed: int = 11) -> float:
     return time.perf_counter() - t0
 
 
-def _run(archive: Path, out: Path, executor: str, workers: int = 2, traces: str = "flagged") -> dict:
+def _run(archive: Path, out: Path, executor: str, workers: int = 2, traces: str = "flagged",
+         gaps: bool = True) -> dict:
     """One `seatrial run` in a child process; returns wall time, peak RSS and the summary."""
     cmd = [sys.executable, "-m", "pipeline", "run", str(archive), "--out", str(out), "--executor", executor,
-           "--workers", str(workers), "--traces", traces, "--no-progress", "-q"]
+           "--workers", str(workers), "--traces", traces, "--no-progress", "-q",
+           "--gaps" if gaps else "--no-gaps"]
     before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
     t0 = time.perf_counter()
     proc = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True,
@@ -59,17 +61,18 @@ def main() -> None:
             n_files = sum(1 for _ in arch.rglob("*.nmea"))
             size_mb = sum(p.stat().st_size for p in arch.rglob("*")) / 1e6
             print(f"fleet of {n_files} trials ({size_mb:.0f} MB NMEA) simulated in {gen:.1f} s")
-            for executor in ("local", "dask"):
-                out = base / f"out{n}_{executor}"
-                r = _run(arch, out, executor)
+            for executor, gaps in (("local", True), ("dask", True), ("local", False)):
+                out = base / f"out{n}_{executor}_{gaps}"
+                r = _run(arch, out, executor, gaps=gaps)
                 s = r["summary"]
                 tps = n_files / r["wall_s"]
-                print(f"  {executor:5s}: {r['wall_s']:.1f} s end to end, {tps:.1f} trials/s, "
+                label = f"{executor}{'' if gaps else ' --no-gaps'}"
+                print(f"  {label:16s}: {r['wall_s']:.1f} s end to end, {tps:.1f} trials/s, "
                       f"peak RSS of one process {r['peak_rss_mb']:.0f} MB; {r['stdout']}")
                 stages = {k: v for k, v in s["timings"].items()}
                 line = ", ".join(f"{k} {v:.1f}s" for k, v in sorted(stages.items()))
                 print(f"         stages (worker seconds summed): {line}")
-                if executor == "local":
+                if executor == "local" and gaps:
                     t0 = time.perf_counter()
                     r2 = _run(arch, out, executor)
                     print(f"  no-op rerun over {n_files} unchanged files: {r2['wall_s']:.2f} s "
