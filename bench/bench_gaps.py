@@ -1,18 +1,26 @@
 """Benchmark and statistics of the model-gap workflow (pipeline.gaps).
 
-`python -m bench gaps` (or `python bench/bench_gaps.py [n_seeds]`): for the base
+`python -m bench gaps` (or `python bench/bench_gaps.py [n_seeds [n_null]]`): for the base
 model and every effect at several magnitudes, simulate a vessel's zigzag trials
 closed-loop with the effect's plant (pipeline.physics.effects), add realistic
-noise, run :func:`pipeline.gaps.vessel_gaps` and report the false-positive rate,
-the detection rate per magnitude, the median gap shrink and the time per vessel.
+noise, run :func:`pipeline.gaps.vessel_gaps` and report the false-positive rate
+(40 no-effect vessels), the detection rate per magnitude (10 seeds), the median gap
+shrink, the detectability threshold per effect and the time per vessel (also for
+sample-archive-like vessels of 4, 8 and 20 zigzags of 15 min at 10 Hz).
 
 :func:`synthetic_vessel` is also the test-data generator of tests/test_gaps.py.
 """
 
 from __future__ import annotations
 
+import os
 import sys
 import time
+
+# one core per vessel (the nightly fleet run uses every core with processes): a
+# multi-threaded BLAS only spins against the other workers (measured 2x slower)
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
 from dataclasses import dataclass
 
 import numpy as np
@@ -34,7 +42,7 @@ MAGNITUDES: dict[str, tuple[str, tuple[float, ...]]] = {
     "second_order": ("T2", (0.5, 1.0, 2.0, 4.0, 8.0)),
     "dead_time": ("tau_s", (0.1, 0.25, 0.5, 1.0, 2.0)),
     "speed_loss": ("k_u", (0.02, 0.05, 0.1, 0.2, 0.4)),
-    "heading_drift": ("drift_deg_min", (0.02, 0.05, 0.1, 0.2, 0.5)),
+    "heading_drift": ("drift_deg_min", (0.05, 0.1, 0.2, 0.3, 0.5, 1.0)),
     "wave_yaw": ("amplitude_deg", (0.02, 0.05, 0.1, 0.2, 0.5)),
 }
 
@@ -144,32 +152,73 @@ def run_case(effect, magnitude, seed):
     return rep, dt, base, final
 
 
-def main(n_seeds: int = 40) -> None:
+def threshold(rates: dict[float, float], level: float = 0.9) -> float | None:
+    """Smallest magnitude from which every stronger magnitude is detected >= level."""
+    thr = None
+    for mag in sorted(rates, reverse=True):
+        if rates[mag] < level:
+            break
+        thr = mag
+    return thr
+
+
+def time_archive(n_trials: int, seeds, rate_hz: float = 10.0, duration_s: float = 900.0) -> list[float]:
+    """CPU time per vessel of sample-archive-like vessels (cargo-a's K, T; delta_r 0 or 0.3)."""
+    from pipeline.gaps import vessel_gaps
+
+    K, T, U = ARCHIVE_SHIPS["cargo-a"]
+    out = []
+    for seed in seeds:
+        v, tr = archive_vessel(K, T, 0.3 * (seed % 2), seed, speed_mps=U, rate_hz=rate_hz,
+                               n_trials=n_trials, duration_s=duration_s)
+        t0 = time.process_time()
+        vessel_gaps(v, tr)
+        out.append(time.process_time() - t0)
+    return out
+
+
+def main(n_seeds: int = 10, n_null: int = 40) -> None:
+    t_start = time.perf_counter()
     times = []
-    fp = 0
-    for seed in range(n_seeds):
+    fp, fp_named = 0, {}
+    for seed in range(n_null):
         rep, dt, *_ = run_case(None, 0.0, 1000 + seed)
         times.append(dt)
         fp += bool(rep.effects)
-    print(f"no effect: {fp}/{n_seeds} vessels named an effect (false-positive rate {fp / n_seeds:.1%})")
-    n = max(5, n_seeds // 4)
+        for e in rep.effects[:1]:
+            fp_named[e] = fp_named.get(e, 0) + 1
+    print(f"no effect: {fp}/{n_null} vessels named an effect (false-positive rate {fp / n_null:.1%}) "
+          f"{fp_named}", flush=True)
+    print(f"hidden effects, {n_seeds} seeds per magnitude (2 trials 10/10 stbd + 20/20 port, 2 Hz):")
+    thresholds = {}
     for effect, (key, mags) in MAGNITUDES.items():
+        rates = {}
         for mag in mags:
             hit, shrink = 0, []
             named = {}
-            for seed in range(n):
+            for seed in range(n_seeds):
                 rep, dt, base, final = run_case(effect, mag, 2000 + seed)
                 times.append(dt)
                 hit += bool(rep.effects) and rep.effects[0] == effect
                 for e in rep.effects[:1]:
                     named[e] = named.get(e, 0) + 1
-                if rep.effects:
-                    shrink.append(1 - final / base)
-            med = f"{np.median(shrink):.0%}" if shrink else "-"
-            print(f"{effect:18s} {key}={mag:<6g} named first {hit}/{n}  median shrink {med}  named {named}")
+                shrink.append(1 - final / base)
+            rates[mag] = hit / n_seeds
+            print(f"  {effect:18s} {key}={mag:<6g} named first {hit}/{n_seeds}  "
+                  f"median shrink {np.median(shrink):.0%}  first named {named}", flush=True)
+        thresholds[effect] = (key, threshold(rates))
+    print("detectability thresholds (smallest magnitude from which all stronger ones are named first "
+          "in >= 90 % of seeds):")
+    for effect, (key, thr) in thresholds.items():
+        print(f"  {effect:18s} {key} >= {thr if thr is not None else 'none of the magnitudes'}")
     t = np.asarray(times)
-    print(f"time per vessel (2 trials, 2 Hz): median {np.median(t):.2f} s, max {t.max():.2f} s")
+    print(f"time per vessel (2 trials, 2 Hz, wall): median {np.median(t):.2f} s, max {t.max():.2f} s")
+    for n_tr, seeds in ((4, range(6)), (8, range(6)), (20, range(2))):
+        ta = np.asarray(time_archive(n_tr, seeds))
+        print(f"time per vessel ({n_tr} zigzags x 15 min at 10 Hz, CPU, one BLAS thread): "
+              f"median {np.median(ta):.2f} s, max {ta.max():.2f} s", flush=True)
+    print(f"bench wall time {time.perf_counter() - t_start:.0f} s")
 
 
 if __name__ == "__main__":
-    main(int(sys.argv[1]) if len(sys.argv) > 1 else 40)
+    main(*(int(a) for a in sys.argv[1:3]))

@@ -49,6 +49,7 @@ TIE_BIC = 10.0  # dBIC difference below which two candidates are indistinguishab
 FIT_DT_S = 1.0  # fit grid [s]: heading dynamics with T >= 10 s need no more; gaps are validated at the logged rate
 COARSE_MAX_S = 4.0  # largest cell [s] of the coarse grid the RK4 cores are fitted on (at most T/15)
 POLISH_NFEV = 3  # evaluations on the common grid after a coarse-grid fit
+MAX_FIT_TRIALS = 8  # zigzags a vessel's model is fitted on; the others are evaluated with it (cost)
 
 
 @dataclass(frozen=True)
@@ -833,24 +834,6 @@ def _candidates(spec: _Spec, trials: list[_Trial]) -> list[str]:
     return sorted(out, key=lambda c: cost[_Spec(spec.effects + (c,)).core])
 
 
-def _screen(spec: _Spec, trials: list[_Trial], x0: dict, scale: dict, h: float, cur: _Fit) -> bool:
-    """Cheap test for an RK4 candidate: one Gauss-Newton step from the null effect.
-
-    False when that step removes less than half the RSS floor (the full fit would
-    not pass MIN_RSS_REDUCTION either, measured); saves the expensive fit.
-    """
-    prob = _Problem(spec, trials, h)
-    lo, hi, sc = _bounds(prob.tnames, scale, h)
-    th0 = np.clip(np.array([x0[nm] for nm in prob.tnames], dtype=float), lo + 1e-9 * sc, hi - 1e-9 * sc)
-    J, e0 = prob.jac(th0, lo, hi, sc, with_f0=True)
-    step, *_ = np.linalg.lstsq(J / sc, -e0, rcond=None)
-    step /= max(1.0, float(np.linalg.norm(step)))  # trust region of one scale unit
-    best = float(e0 @ e0)
-    e1 = prob.residual(np.clip(th0 + step * sc, lo, hi))
-    best = min(best, float(e1 @ e1))
-    return 1.0 - best / cur.rss >= 0.5 * MIN_RSS_REDUCTION
-
-
 def _select(trials: list[_Trial], scale: dict, base: _Fit, h: float) -> tuple[list[dict], _Fit]:
     cur = base
     steps = []
@@ -1024,6 +1007,56 @@ def _on_frame(tr: _Trial, model: np.ndarray) -> np.ndarray:
     return np.interp(tr.t_frame, tr.t_raw, model)
 
 
+def _choose_fit_trials(trials: list[_Trial], cap: int) -> tuple[list[int], list[int]]:
+    """Indices of at most ``cap`` trials to fit on, the rest to evaluate only.
+
+    Round robin over the (amplitude, first side) groups, in log order within a
+    group, so that the fitted set covers both amplitudes (Norrbin's signature) and
+    both sides (the neutral rudder angle's) whenever the vessel has them.
+    """
+    if len(trials) <= cap:
+        return list(range(len(trials))), []
+    groups: dict[tuple, list[int]] = {}
+    for i, tr in enumerate(trials):
+        groups.setdefault((tr.amp_deg, tr.first_side), []).append(i)
+    queues = [list(v) for _, v in sorted(groups.items())]
+    chosen: list[int] = []
+    while len(chosen) < cap:
+        for q in queues:
+            if q and len(chosen) < cap:
+                chosen.append(q.pop(0))
+    chosen.sort()
+    return chosen, [i for i in range(len(trials)) if i not in chosen]
+
+
+def _evaluate(fit: _Fit, tr: _Trial, h: float, scale: dict) -> np.ndarray:
+    """The model of ``fit`` (vessel-level parameters fixed) on a trial it was not
+    fitted on: only the trial's own parameters (r0, offset, drift, wave pair) are
+    fitted. Returns the model heading on the trial's logged instants [deg]."""
+    prob = _Problem(fit.spec, [tr], h)
+    p = fit.params()
+    dr = p.get("delta_r_deg", 0.0)
+    fixed = [p[nm] if not nm.startswith("r0_") else tr.r0_guess for nm in prob.tnames]
+    th = np.array(fixed, dtype=float)
+
+    def solve(theta):
+        f, gcol, qcol = prob.simulate([theta])[0]
+        if gcol is not None:  # the shared delta_r is a vessel parameter: fixed, not refitted
+            f, gcol = f + dr * gcol, None
+        return prob.solve(theta, (f, gcol, qcol))
+
+    if prob.spec.core == "cubic":  # r0 is nonlinear there: fit it alone
+        j = prob.tnames.index("r0_0")
+        lo, hi, sc = _bounds(["r0_0"], scale, h)
+
+        def res(x):
+            t2 = th.copy(); t2[j] = x[0]
+            return solve(t2)["resid"][0]
+        sol = least_squares(res, [np.clip(th[j], lo[0], hi[0])], bounds=(lo, hi), x_scale=sc, max_nfev=20)
+        th[j] = sol.x[0]
+    return np.interp(tr.t_raw, tr.t, solve(th)["model"][0])
+
+
 def vessel_gaps(vessel, trials) -> GapReport:
     """Model-gap workflow for one vessel.
 
@@ -1031,7 +1064,9 @@ def vessel_gaps(vessel, trials) -> GapReport:
     ----------
     vessel : pipeline.vessel.Vessel (lpp_m [m], speed_mps [m/s] give the starting grid)
     trials : list of (trial_id, frame, detection); only zigzag trials are used
-        (detection.kind == 'zigzag'); frame has t [s], heading_deg [deg],
+        (detection.kind == 'zigzag'); at most MAX_FIT_TRIALS of them, covering both
+        amplitudes and sides, are fitted on, the others get the final model's gap
+        (one row each at the last step); frame has t [s], heading_deg [deg],
         rudder_deg [deg, + = starboard], optionally yaw_rate_deg_s, speed_mps.
 
     Returns
@@ -1064,6 +1099,10 @@ def vessel_gaps(vessel, trials) -> GapReport:
     U = float(getattr(vessel, "speed_mps", 7.0))
     if speeds:
         U = float(np.median(speeds))
+    all_trials = prepared
+    fit_idx, eval_idx = _choose_fit_trials(all_trials, MAX_FIT_TRIALS)
+    prepared = [all_trials[i] for i in fit_idx]
+    held = [all_trials[i] for i in eval_idx]
     K0, T0 = _base_start(prepared, L, U, h)
     rmax = max(float(np.percentile(np.abs(np.gradient(tr.heading, tr.t)), 98)) for tr in prepared)
     rmax = max(rmax, 0.05)
@@ -1118,6 +1157,30 @@ def vessel_gaps(vessel, trials) -> GapReport:
         prev_gaps = g
     if steps:
         lines.append(f"  Remaining gap concentrates {_concentration(prepared, final, prev_gaps)}.")
+    held_sims = {}
+    if held:
+        last = len(steps)
+        g_b, g_f = [], []
+        for tr in held:
+            mb = _evaluate(base, tr, h, scale)
+            mf = mb if not steps else _evaluate(final, tr, h, scale)
+            gb, gf = _trial_gap(tr, mb), _trial_gap(tr, mf)
+            g_b.append(gb["rms_deg"]); g_f.append(gf["rms_deg"])
+            held_sims[tr.trial_id] = {"base": _on_frame(tr, mb), "extended": _on_frame(tr, mf)}
+            rows.append({
+                "vessel_id": vid, "trial_id": tr.trial_id, "step": last,
+                "effect": steps[-1]["effect"] if steps else "base",
+                "model": "+".join(("base",) + final.spec.effects),
+                "parameters": json.dumps({"evaluated_only": True}),
+                "gap_before_deg": gb["rms_deg"] if steps else None, "gap_after_deg": gf["rms_deg"],
+                "overshoot_error_deg": gf["overshoot_error_deg"], "period_error_s": gf["period_error_s"],
+                "worst_half_cycle": gf["worst"], "criterion": None, "n_eff": None,
+                "explanation": f"not fitted on (more than {MAX_FIT_TRIALS} zigzags): the final model "
+                               "with this trial's own r0 and offset",
+            })
+        lines.append(f"  Fitted on {len(prepared)} of {len(all_trials)} zigzags (both amplitudes and sides); "
+                     f"the other {len(held)} evaluated with the final model: heading RMS error "
+                     f"{np.sqrt(np.mean(np.square(g_f))):.2f}° (base model {np.sqrt(np.mean(np.square(g_b))):.2f}°).")
     lines.append("No further significant effect." if steps else
                  "No significant effect: the base model explains the trials within the noise "
                  "(no further significant effect).")
@@ -1125,5 +1188,6 @@ def vessel_gaps(vessel, trials) -> GapReport:
         lines.append("Skipped: " + "; ".join(skipped))
     sims = {tr.trial_id: {"base": _on_frame(tr, base.model_raw[i]), "extended": _on_frame(tr, final.model_raw[i])}
             for i, tr in enumerate(prepared)}
+    sims.update(held_sims)
     return GapReport(rows=rows, narrative="\n".join(lines), simulations=sims,
                      effects=tuple(st["effect"] for st in steps), steps=out_steps)

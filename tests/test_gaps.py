@@ -123,3 +123,72 @@ def test_neutral_rudder_or_its_twin_drift_is_named():
         rep = vessel_gaps(*synthetic_vessel("neutral_rudder", 0.5, seed))
         assert rep.effects and rep.effects[0] in ("neutral_rudder", "heading_drift")
         assert rep.steps[-1]["rms_deg"] < 0.1 * rep.steps[0]["rms_deg"]
+
+
+# Sample-archive-like vessels (sample_trials/README.md): first-order ships with a neutral
+# rudder angle, 10/10 and 20/20 on both first sides, 9 executes, helmsman delay 0.5-3 s,
+# the archive's sensor noise; built by bench.bench_gaps.archive_vessel from
+# pipeline.simulate.simulate_zigzag_record. The workflow must name delta_r with its value
+# and nothing after it (and nothing at all when delta_r = 0).
+ARCHIVE_CASES = [  # (ship, delta_r [deg], rate [Hz], seed)
+    ("cargo-a", 0.3, 2.0, 21),
+    ("tanker-b", -0.4, 1.0, 22),
+    ("tanker-c", 0.0, 1.0, 23),
+    ("container-d", -0.2, 2.0, 24),
+    ("cargo-a", 0.0, 2.0, 25),
+]
+
+
+@pytest.mark.parametrize("ship, delta_r, rate_hz, seed", ARCHIVE_CASES)
+def test_archive_like_vessel_names_delta_r_and_nothing_else(ship, delta_r, rate_hz, seed):
+    import time
+
+    from bench.bench_gaps import ARCHIVE_SHIPS, archive_vessel
+
+    K, T, U = ARCHIVE_SHIPS[ship]
+    vessel, trials = archive_vessel(K, T, delta_r, seed, speed_mps=U, rate_hz=rate_hz)
+    t0 = time.process_time()
+    rep = vessel_gaps(vessel, trials)
+    cpu = time.process_time() - t0
+    if delta_r == 0.0:
+        assert rep.effects == ()
+        assert "No significant effect" in rep.narrative
+    else:
+        assert rep.effects == ("neutral_rudder",)
+        dr = rep.steps[1]["params"]["delta_r_deg"]["value"]
+        # 0.05 deg: a tenth of the rudder indicator resolution times five (0.1 deg steps,
+        # 0.05 deg noise); the sample archive gives |error| < 0.002 deg
+        assert dr == pytest.approx(delta_r, abs=0.05)
+        assert rep.narrative.rstrip().endswith("No further significant effect.")
+    # measured 0.3-1.0 s CPU per vessel (4 trials at 1-2 Hz, one core); 8 s leaves room for a
+    # loaded CI machine and still catches a return of the 5-15 s RK4 fits
+    assert cpu < 8.0
+
+
+def test_trials_beyond_the_cap_are_evaluated_with_the_final_model(monkeypatch):
+    # a vessel with more zigzags than MAX_FIT_TRIALS (8; here 2 of 4): the fit uses one trial
+    # per (amplitude, side) group in turn, the others get one row at the last step with the
+    # final model's gap and the base gap as gap_before_deg; the worst-gaps query lists all
+    import duckdb
+
+    import pipeline.gaps as gaps
+    from bench.bench_gaps import ARCHIVE_SHIPS, archive_vessel
+
+    monkeypatch.setattr(gaps, "MAX_FIT_TRIALS", 2)
+    K, T, U = ARCHIVE_SHIPS["cargo-a"]
+    vessel, trials = archive_vessel(K, T, 0.3, 31, speed_mps=U, rate_hz=1.0)
+    rep = gaps.vessel_gaps(vessel, trials)
+    assert rep.effects == ("neutral_rudder",)
+    held = [r for r in rep.rows if json.loads(r["parameters"]).get("evaluated_only")]
+    assert len(held) == 2 and {r["step"] for r in held} == {1}
+    for r in held:  # delta_r from the other trials removes the gap here too (noise 0.05-0.1 deg)
+        assert r["gap_after_deg"] < 0.15 < 1.0 < r["gap_before_deg"]
+    assert set(rep.simulations) == {tid for tid, _, _ in trials}
+    assert "Fitted on 2 of 4 zigzags" in rep.narrative
+    repo = Path(__file__).resolve().parents[1]
+    con = duckdb.connect()
+    con.execute((repo / "sql/schema/060_model_gaps.sql").read_text())
+    con.register("df", pd.DataFrame(rep.rows))
+    con.execute("INSERT INTO model_gaps BY NAME SELECT * FROM df")
+    worst = con.execute((repo / "sql/queries/worst_model_gaps.sql").read_text()).df()
+    assert len(worst) == 4 and (worst.final_gap_deg < 0.2 * worst.base_gap_deg).all()

@@ -7,9 +7,13 @@ WITH per_trial AS (
     WHERE trial_id <> ''
 ),
 base AS (
-    SELECT vessel_id, trial_id, gap_after_deg AS base_gap_deg
+    -- step 0 row; a trial the model was not fitted on (more than 8 zigzags) has only its
+    -- last-step row, which carries the base model's gap as gap_before_deg
+    SELECT vessel_id, trial_id,
+           arg_min(CASE WHEN step = 0 THEN gap_after_deg ELSE gap_before_deg END, step) AS base_gap_deg
     FROM model_gaps
-    WHERE trial_id <> '' AND step = 0
+    WHERE trial_id <> ''
+    GROUP BY vessel_id, trial_id
 )
 SELECT f.vessel_id, f.trial_id, f.model AS final_model, b.base_gap_deg,
        f.gap_after_deg AS final_gap_deg, f.overshoot_error_deg, f.period_error_s, f.worst_half_cycle
