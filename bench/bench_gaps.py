@@ -42,7 +42,7 @@ MAGNITUDES: dict[str, tuple[str, tuple[float, ...]]] = {
     "second_order": ("T2", (0.5, 1.0, 2.0, 4.0, 8.0)),
     "dead_time": ("tau_s", (0.1, 0.25, 0.5, 1.0, 2.0)),
     "speed_loss": ("k_u", (0.02, 0.05, 0.1, 0.2, 0.4)),
-    "heading_drift": ("drift_deg_min", (0.05, 0.1, 0.2, 0.3, 0.5, 1.0)),
+    "heading_drift": ("drift_deg_min", (0.1, 0.2, 0.3, 0.5, 1.0, 2.0)),
     "wave_yaw": ("amplitude_deg", (0.02, 0.05, 0.1, 0.2, 0.5)),
 }
 
@@ -140,10 +140,13 @@ def archive_vessel(K: float, T: float, delta_r: float, seed: int, *, speed_mps: 
     return _Vessel("archive", lpp_m, speed_mps), trials
 
 
-def run_case(effect, magnitude, seed):
+RUNS_4 = ((10.0, 1), (10.0, -1), (20.0, 1), (20.0, -1))  # both amplitudes, both first sides
+
+
+def run_case(effect, magnitude, seed, runs=((10.0, 1), (20.0, -1))):
     from pipeline.gaps import vessel_gaps
 
-    vessel, trials = synthetic_vessel(effect, magnitude, seed)
+    vessel, trials = synthetic_vessel(effect, magnitude, seed, runs=runs)
     t0 = time.perf_counter()
     rep = vessel_gaps(vessel, trials)
     dt = time.perf_counter() - t0
@@ -191,26 +194,31 @@ def main(n_seeds: int = 10, n_null: int = 40) -> None:
           f"{fp_named}", flush=True)
     print(f"hidden effects, {n_seeds} seeds per magnitude (2 trials 10/10 stbd + 20/20 port, 2 Hz):")
     thresholds = {}
-    for effect, (key, mags) in MAGNITUDES.items():
+    sweeps = [(e, km, ((10.0, 1), (20.0, -1)), "") for e, km in MAGNITUDES.items()]
+    sweeps.append(("heading_drift", MAGNITUDES["heading_drift"], RUNS_4, " (4 trials)"))
+    for effect, (key, mags), runs, tag in sweeps:
+        if tag:
+            print(f"heading drift on 4 trials (10/10 and 20/20, both first sides), {n_seeds} seeds:")
         rates = {}
         for mag in mags:
-            hit, shrink = 0, []
+            hit, anywhere, shrink = 0, 0, []
             named = {}
             for seed in range(n_seeds):
-                rep, dt, base, final = run_case(effect, mag, 2000 + seed)
+                rep, dt, base, final = run_case(effect, mag, 2000 + seed, runs)
                 times.append(dt)
                 hit += bool(rep.effects) and rep.effects[0] == effect
+                anywhere += effect in rep.effects
                 for e in rep.effects[:1]:
                     named[e] = named.get(e, 0) + 1
                 shrink.append(1 - final / base)
             rates[mag] = hit / n_seeds
-            print(f"  {effect:18s} {key}={mag:<6g} named first {hit}/{n_seeds}  "
+            print(f"  {effect:18s} {key}={mag:<6g} named first {hit}/{n_seeds}, at any step {anywhere}/{n_seeds}  "
                   f"median shrink {np.median(shrink):.0%}  first named {named}", flush=True)
-        thresholds[effect] = (key, threshold(rates))
+        thresholds[effect + tag] = (key, threshold(rates))
     print("detectability thresholds (smallest magnitude from which all stronger ones are named first "
           "in >= 90 % of seeds):")
     for effect, (key, thr) in thresholds.items():
-        print(f"  {effect:18s} {key} >= {thr if thr is not None else 'none of the magnitudes'}")
+        print(f"  {effect:30s} {key} >= {thr if thr is not None else 'none of the magnitudes'}")
     t = np.asarray(times)
     print(f"time per vessel (2 trials, 2 Hz, wall): median {np.median(t):.2f} s, max {t.max():.2f} s")
     for n_tr, seeds in ((4, range(6)), (8, range(6)), (20, range(2))):

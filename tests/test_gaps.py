@@ -16,12 +16,19 @@ from pipeline.gaps import vessel_gaps
 
 MARIN = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "kvlcc2_marin"
 
-# above the detectability thresholds measured by bench/bench_gaps.py (docs/model_gaps.md)
+# at or above the detectability thresholds measured by bench/bench_gaps.py (docs/model_gaps.md:
+# smallest magnitude from which every stronger one is named first in >= 90 % of 10 seeds)
 STRONG = {
     "nonlinear_damping": 0.3, "second_order": 4.0, "dead_time": 1.0,
-    "speed_loss": 0.2, "heading_drift": 0.2, "wave_yaw": 0.2,
+    "speed_loss": 0.2, "heading_drift": 1.0, "wave_yaw": 0.2,
 }
 SEEDS = (11, 12, 13)
+# A per-trial heading drift is the open-loop twin of the neutral rudder angle (with a free r0,
+# delta_r gives each trial the ramp -K delta_r t): on the 2-trial vessels two drifts of the same
+# sign are one delta_r, so no magnitude up to 2 deg/min is named first in 90 % of the seeds
+# (measured; 0.2 deg/min in 5/10). Four trials (both amplitudes, both sides) separate them from
+# 1.0 deg/min (10/10; 0.5 deg/min 8/10, 0.2 deg/min 6/10).
+RUNS = {"heading_drift": ((10.0, 1), (10.0, -1), (20.0, 1), (20.0, -1))}
 
 
 def test_no_effect_names_nothing_in_95_percent():
@@ -34,7 +41,8 @@ def test_no_effect_names_nothing_in_95_percent():
 def test_hidden_effect_is_named_and_gap_shrinks(effect):
     hits, shrink = 0, []
     for seed in SEEDS:
-        rep = vessel_gaps(*synthetic_vessel(effect, STRONG[effect], seed))
+        kw = {"runs": RUNS[effect]} if effect in RUNS else {}
+        rep = vessel_gaps(*synthetic_vessel(effect, STRONG[effect], seed, **kw))
         hits += bool(rep.effects) and rep.effects[0] == effect
         shrink.append(1.0 - rep.steps[-1]["rms_deg"] / rep.steps[0]["rms_deg"])
     assert hits >= 0.9 * len(SEEDS)
