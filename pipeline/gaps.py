@@ -11,20 +11,29 @@
    together, per-trial linear parameters projected out), keep the one with the
    lowest BIC if it is significant, refit, repeat until nothing significant is left.
 
-Significance (false-positive control). Output-error residuals of an incomplete
-model are strongly autocorrelated, so a plain BIC with n samples names effects
-that are not there. The BIC here uses an effective sample size
-``n_eff = sum_i n_i (1 - rho_i) / (1 + rho_i)`` with rho_i the lag-1
-autocorrelation of the candidate model's residual in trial i::
+Significance (false-positive control). Output-error residuals are autocorrelated
+and even the true model leaves a random walk (the rudder-indicator noise
+integrated through K), so a plain BIC names effects that are not there. Per step,
+a local-level noise model (random walk + white, ratio from the variogram of the
+current residual) whitens every candidate's residual (steady-state Kalman
+innovations), and on those::
 
     dBIC = n_eff ln(RSS_new / RSS_old) + (k_new - k_old) ln(n_eff)
 
-An effect is accepted when dBIC < ``BIC_THRESHOLD`` (-10, "very strong" on the
-Kass-Raftery scale), it removes at least ``MIN_RSS_REDUCTION`` (5 %) of the residual
-sum of squares, and its predicted residual signature is seen (vessel-level
-effects must improve at least half of the trials; wave-induced yaw must sit at a
-period well below the zigzag half-cycle). Standard errors come from the Jacobian,
-inflated by sqrt(n / n_eff).
+with n_eff from the innovations' lag-1 autocorrelation. An effect is accepted
+when dBIC < ``BIC_THRESHOLD`` (-10, "very strong" on the Kass-Raftery scale), it
+removes at least ``MIN_RSS_REDUCTION`` (5 %) of the whitened RSS, and its
+predicted residual signature is seen (vessel-level effects must improve at least
+half of the trials; wave-induced yaw must sit at a period well below the zigzag
+half-cycle; speed loss needs a measured speed that varies). Accepted candidates
+are ranked on one common n_eff; within ``TIE_BIC`` the one with fewer parameters
+wins. Standard errors come from the Jacobian, inflated by sqrt(n / n_eff).
+
+Cost (it runs nightly over the fleet): one 1 s fit grid with cell-mean rudder;
+the Norrbin / speed-loss cores (an exponential integrator, a Python loop over
+cells) searched on a coarse grid and scored on the common one; at most
+``MAX_FIT_TRIALS`` zigzags fitted per vessel, the others evaluated with the final
+model. docs/model_gaps.md has the measured thresholds, false-positive rate and times.
 """
 
 from __future__ import annotations
@@ -44,10 +53,10 @@ from pipeline.physics.nomoto import simulate_heading
 BIC_THRESHOLD = -10.0
 MIN_RSS_REDUCTION = 0.05  # below this a "significant" step is fitting quantisation structure (measured)
 MAX_STEPS = 4
-MAX_RK4_SUB = 16  # RK4 sub-steps per fit cell (bounds the cost of a very stiff cubic)
+MAX_SUBSTEPS = 16  # integrator sub-steps per fit cell (bounds the cost of a very stiff cubic)
 TIE_BIC = 10.0  # dBIC difference below which two candidates are indistinguishable
 FIT_DT_S = 1.0  # fit grid [s]: heading dynamics with T >= 10 s need no more; gaps are validated at the logged rate
-COARSE_MAX_S = 4.0  # largest cell [s] of the coarse grid the RK4 cores are fitted on (at most T/15)
+COARSE_MAX_S = 4.0  # largest cell [s] of the coarse grid the integrator cores (Norrbin, speed loss) are fitted on (at most T/15)
 POLISH_NFEV = 3  # evaluations on the common grid after a coarse-grid fit
 MAX_FIT_TRIALS = 8  # zigzags a vessel's model is fitted on; the others are evaluated with it (cost)
 
@@ -209,9 +218,9 @@ class _Spec:
     @property
     def core(self) -> str:
         if "nonlinear_damping" in self.effects:
-            return "cubic"  # RK4, nonlinear in r0 and delta_r
+            return "cubic"  # exponential integrator (fx.etd_cells), nonlinear in r0 and delta_r
         if "speed_loss" in self.effects:
-            return "ltv"  # RK4, linear time-varying
+            return "ltv"  # exponential integrator, linear time-varying
         return "lti"  # exact cell-constant (zero-order hold of cell means)
 
     def theta_names(self, n_trials: int) -> list[str]:
@@ -312,7 +321,7 @@ class _Problem:
             self._tau_cache[tau] = U
         return U
 
-    def _rk4_sub(self, K, T, alpha) -> int:
+    def _n_sub(self, K, T, alpha) -> int:
         """Sub-steps per cell of the exponential integrator (fx.etd_cells).
 
         Its linear part is exact, so only the cubic's stiffness counts: the local
@@ -332,7 +341,7 @@ class _Problem:
             T_min /= float(np.max(self.S)) ** 5  # |exponent| <= 5 bound, conservative
             T_min = max(T_min, 0.5 * float(np.min(T)))
         t_nl = T_min / (3.0 * a * r_scale ** 2)
-        return int(min(max(1, math.ceil(self.h / (self.sub_frac * max(t_nl, 1e-6)))), MAX_RK4_SUB))
+        return int(min(max(1, math.ceil(self.h / (self.sub_frac * max(t_nl, 1e-6)))), MAX_SUBSTEPS))
 
     def simulate(self, thetas: list[np.ndarray]) -> list[tuple[np.ndarray, np.ndarray | None, np.ndarray | None]]:
         """For each theta: (forced heading (N, m), delta_r column or None, r0 column or None).
@@ -357,7 +366,7 @@ class _Problem:
             return out
         if core == "ltv":
             return self._simulate_ltv(P)
-        # cubic core: one RK4 batch for all copies of theta (trials x copies)
+        # cubic core: one integrator batch for all copies of theta (trials x copies)
         rows_u, rows_r0, K, T, al, g = [], [], [], [], [], []
         for p in P:
             u = self._inputs(float(p.get("tau_s", 0.0)))
@@ -369,7 +378,7 @@ class _Problem:
                 g.append(self.S ** p["exponent"])
         K, T, al = np.concatenate(K), np.concatenate(T), np.concatenate(al)
         psi, _ = fx.etd_cells(self.h, np.concatenate(rows_u), K, T, al, np.concatenate(rows_r0),
-                              np.concatenate(g) if g else None, self._rk4_sub(K, T, al))
+                              np.concatenate(g) if g else None, self._n_sub(K, T, al))
         return [(psi[c * self.N:(c + 1) * self.N], None, None) for c in range(len(P))]
 
     def _simulate_ltv(self, P):
@@ -384,7 +393,7 @@ class _Problem:
         r0 = np.tile(np.concatenate([np.zeros(2 * N), np.ones(N)]), len(P))
         K = np.concatenate(K); T = np.concatenate(T)
         psi, _ = fx.etd_cells(self.h, np.concatenate(rows_u), K, T, np.zeros(K.size), r0,
-                              np.concatenate(g), self._rk4_sub(K, T, np.zeros(1)))
+                              np.concatenate(g), self._n_sub(K, T, np.zeros(1)))
         out = []
         for c in range(len(P)):
             b = psi[3 * N * c:3 * N * (c + 1)]
@@ -550,9 +559,9 @@ def _whiten(resid: list[np.ndarray], q: float) -> tuple[float, float]:
 
 
 def _coarse_factor(spec: _Spec, trials: list[_Trial], x0: dict, h: float) -> int:
-    """Cells of the fine grid merged into one cell of the coarse RK4 fit grid.
+    """Cells of the fine grid merged into one cell of the coarse fit grid of the integrator cores.
 
-    The RK4 cores (Norrbin, speed loss) are a Python loop over cells, so their cost
+    The integrator cores (Norrbin, speed loss, fx.etd_cells) are a Python loop over cells, so their cost
     is the number of cells. A cell of at most T/15 (and at most COARSE_MAX_S) loses
     nothing the fit can see: the cell means keep the rudder integral exact and the
     yaw rate changes by less than 7 % of its transient within a cell.
@@ -579,7 +588,7 @@ def _fit(spec: _Spec, trials: list[_Trial], x0: dict, scale: dict, h: float, max
          rss_ref: float | None = None) -> _Fit:
     """Output-error fit of one model spec on all trials (variable projection).
 
-    RK4-core specs are fitted on a coarse grid (:func:`_coarse_factor`), then
+    Integrator-core specs (Norrbin, speed loss) are fitted on a coarse grid (:func:`_coarse_factor`), then
     polished on the common grid. With ``rss_ref`` (the current model's RSS) the
     polish is skipped when the coarse optimum, evaluated on the common grid,
     removes less than half the RSS floor: the candidate is still scored, on that

@@ -21,6 +21,11 @@ module gives
 3. its description in :data:`EFFECTS` (name, parameters with units, scope,
    one-line physical explanation, residual signature it explains).
 
+The model-gap fit (pipeline.gaps) runs on a coarse uniform grid with the rudder
+as exact cell means (:func:`cell_average`): :func:`simulate_cells` (exact for
+cell-constant input) and :func:`etd_cells` (exponential integrator of the cubic
+and speed-scaled models, exactly :func:`simulate_cells` when they vanish).
+
 Effects and sources
 -------------------
 - ``neutral_rudder``: delta_r, rudder angle that holds a straight course
