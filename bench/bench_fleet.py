@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import json
 import os
-import resource
 import shutil
 import subprocess
 import sys
@@ -38,16 +37,19 @@ def _run(archive: Path, out: Path, executor: str, workers: int = 2, traces: str 
     cmd = [sys.executable, "-m", "pipeline", "run", str(archive), "--out", str(out), "--executor", executor,
            "--workers", str(workers), "--traces", traces, "--no-progress", "-q",
            "--gaps" if gaps else "--no-gaps"]
-    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    # a fresh wrapper process per run, so the peak RSS is this run's (largest process of its tree)
+    wrapper = ("import resource, subprocess, sys; rc = subprocess.call(sys.argv[1:]); "
+               "print('PEAK_KB', resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss, file=sys.stderr); "
+               "sys.exit(rc)")
     t0 = time.perf_counter()
-    proc = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True,
+    proc = subprocess.run([sys.executable, "-c", wrapper, *cmd], cwd=REPO, capture_output=True, text=True,
                           env=dict(os.environ, PYTHONPATH=str(REPO)))
     wall = time.perf_counter() - t0
     if proc.returncode != 0:
         raise RuntimeError(f"run failed: {proc.stderr[-2000:]}")
-    peak_kb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    peak_kb = int(proc.stderr.rsplit("PEAK_KB", 1)[1].split()[0])
     summary = json.loads((out / "run_summary.json").read_text())
-    return {"wall_s": wall, "peak_rss_mb": max(peak_kb, before) / 1024.0, "summary": summary,
+    return {"wall_s": wall, "peak_rss_mb": peak_kb / 1024.0, "summary": summary,
             "stdout": proc.stdout.strip()}
 
 
