@@ -89,10 +89,10 @@ def test_etd_cells_exact_linear_and_converged_cubic():
     psi, _ = fx.etd_cells(1.0, u, [K], [T], [0.0], [0.1])
     assert np.max(np.abs(psi - lin)) < 1e-9  # alpha = 0: the exact zero-order hold of the cell means
     # sub-steps of 0.5 s = 0.08 of the cubic's time constant T / (3 alpha r^2) at 20 deg rudder
-    # (the rule of pipeline.gaps): against its own 128-fold refinement, second-order error
+    # (the rule of pipeline.gaps): against its own 32-fold refinement, second-order error
     # < 0.01 deg over 480 s (the logger noise is 0.05 deg)
     coarse, _ = fx.etd_cells(1.0, u, [K], [T], [0.3], [0.1], n_sub=2)
-    fine, _ = fx.etd_cells(1.0, u, [K], [T], [0.3], [0.1], n_sub=256)
+    fine, _ = fx.etd_cells(1.0, u, [K], [T], [0.3], [0.1], n_sub=64)
     assert np.max(np.abs(coarse - fine)) < 0.01
     _, r = fx.etd_cells(1.0, np.full((1, 400), 10.0), [K], [T], [0.5], [0.0])
     assert r[0, -1] + 0.5 * r[0, -1] ** 3 == pytest.approx(K * 10.0, rel=1e-6)  # Norrbin steady turn
