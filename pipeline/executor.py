@@ -30,6 +30,27 @@ class SerialExecutor(Executor):
         return fut
 
 
+BLAS_THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+@contextlib.contextmanager
+def _single_threaded_blas():
+    """Workers are one process per core: a multi-threaded BLAS inside each only competes
+    for the same cores (measured 2x slower gap fits under load). The variables must be
+    set before a worker imports numpy, so they are set while the pool spawns its workers
+    (Dask's nanny sets the same ones for its workers)."""
+    saved = {k: os.environ.get(k) for k in BLAS_THREAD_VARS}
+    os.environ.update({k: "1" for k in BLAS_THREAD_VARS})
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
 def default_workers() -> int:
     return max(1, min(os.cpu_count() or 1, 8))
 
@@ -49,7 +70,7 @@ def make_executor(kind: str = "local", workers: int | None = None,
         ctx = multiprocessing.get_context("forkserver")
         # import the heavy stage modules once in the fork server, not in every worker
         ctx.set_forkserver_preload(PRELOAD)
-        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as ex:
+        with _single_threaded_blas(), ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as ex:
             yield ex
     elif kind == "dask":
         from dask.distributed import Client, LocalCluster
