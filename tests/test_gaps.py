@@ -107,8 +107,10 @@ def _marin_trials():
         delta = -a[:, 9]  # MARIN: positive delta gives negative r; ours is the opposite
         k = int(np.nonzero(np.abs(delta - delta[0]) > 1.0)[0][0])
         amp = 20.0 if "20" in f.stem else 10.0
+        # psi and r as given: r = d psi/dt in the file (its integral follows psi to 2.5-3.7 deg
+        # over each record; schemas/formats/marin_kvlcc2.toml), only the rudder is flipped
         frame = pd.DataFrame({"t": t, "heading_deg": a[:, 4], "rudder_deg": delta,
-                              "yaw_rate_deg_s": -a[:, 8], "speed_mps": np.hypot(a[:, 5], a[:, 6])})
+                              "yaw_rate_deg_s": a[:, 8], "speed_mps": np.hypot(a[:, 5], a[:, 6])})
         trials.append((f.stem.replace("MARIN_FREE_KVLCC2_", ""), frame,
                        _Det("zigzag", amp, amp, int(np.sign(delta[k] - delta[0])))))
     return trials
@@ -116,12 +118,24 @@ def _marin_trials():
 
 def test_marin_kvlcc2_gap_found_and_shrinks():
     trials = _marin_trials()
+    # the loader's signs: the straight approach (before the first execute, 4-7 s) carries the
+    # README's rudder offset of about -0.8 deg in MARIN's sign, +0.8 deg in ours, on the 10 deg runs
+    for tid, frame, det in trials:
+        d = frame["rudder_deg"].to_numpy()
+        k = int(np.nonzero(np.abs(d - d[0]) > 0.3)[0][0])
+        if det.rudder_nominal_deg == 10.0:
+            assert 0.7 < d[:k].mean() < 0.9, tid
     rep = vessel_gaps(_KVLCC2(), trials)
     print(rep.narrative)
-    assert rep.effects, "one first-order model cannot explain the 10 and 20 deg runs together"
-    assert rep.effects[0] in ("nonlinear_damping", "neutral_rudder")
+    # one first-order model cannot explain the 10 and 20 deg runs together: Norrbin's cubic does
+    # (docs/model_gaps.md); delta_r (fitted +0.74 deg) explains only 14 % of the base RSS and is
+    # not named; the per-trial drifts that follow are not a delta_r in disguise: a delta_r turns
+    # every trial the same way, these have opposite signs in each amplitude pair
+    assert rep.effects == ("nonlinear_damping", "heading_drift")
+    drift = {tid: v["drift_deg_min"]["value"] for tid, v in rep.steps[2]["params"]["per_trial"].items()}
+    assert drift["zz_-10_m"] < 0 < drift["zz_10_m"] and drift["zz_-20_m"] < 0 < drift["zz_20_m"]
     base, final = rep.steps[0]["rms_deg"], rep.steps[-1]["rms_deg"]
-    assert final < 0.5 * base
+    assert final < 0.25 * base  # measured 6.19 -> 3.51 -> 1.16 deg
 
 
 def test_neutral_rudder_or_its_twin_drift_is_named():
