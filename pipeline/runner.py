@@ -378,6 +378,10 @@ def _run_locked(con, entries, archive: Path, out: Path, opts: RunOptions, summar
             if opts.progress:
                 opts.progress("vessels", done, len(vjobs))
         summary.timings["vessels_phase"] = time.perf_counter() - t1
+    if opts.traces != "none" and (out / "traces").is_dir():
+        from pipeline.traces import write_blueprint
+
+        write_blueprint(out / "traces")  # the layout of every trace, once per run
     db.apply_views(con)
 
 

@@ -2,8 +2,10 @@
 
 ``write_trace`` logs a trial's canonical frame, each model's simulated heading,
 the residuals, execute/overshoot markers, trigger lines, a text log of events
-and a markdown document of trial/vessel properties and K/T estimates, with a
-default blueprint. ``read_trace`` reads a file back with ``rerun.chunk.RrdReader``
+and a markdown document of trial/vessel properties and K/T estimates.
+``write_blueprint`` writes their layout once, ``OUT/traces/seatrial.rbl``
+(not embedded per file: rerun 0.41 then never frees the recording), and
+``open_viewer`` opens a trace with it. ``read_trace`` reads a file back with ``rerun.chunk.RrdReader``
 (tests and users). ``should_trace`` implements ``--traces none|flagged|all``,
 ``trace_path`` the layout ``OUT/traces/<vessel_id>/<trial_id>.rrd`` and
 ``open_viewer`` spawns the viewer.
@@ -159,7 +161,10 @@ def write_trace(path: str | os.PathLike, *, vessel, trial_id: str, frame, detect
     rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id(trial_id))
     try:
         has_speed = "speed_mps" in frame and bool(np.isfinite(_col(frame, "speed_mps")).any())
-        rec.save(tmp, default_blueprint=_blueprint(has_speed=has_speed))
+        # no embedded blueprint: in rerun 0.41 a blueprint sent with a recording keeps the
+        # whole recording alive (about 2.3 MB per 15-min 10 Hz trace never freed in a
+        # long-lived worker, measured); the layout lives in one BLUEPRINT_NAME file instead
+        rec.save(tmp)
         rec.send_recording_name(f"{getattr(vessel, 'id', '?')} / {trial_id}")
         utc = _utc_ns(frame) if utc_timeline else None
         if utc is not None and n:
@@ -192,9 +197,9 @@ def _cleanup_recordings() -> None:
 
     rerun keeps a dropped Python RecordingStream's batcher and stream threads
     alive until an explicit sweep (rerun issue #2116; ``rr.init`` does the same
-    sweep). Without it a worker keeps 4 idle threads per trace written; with it,
-    2 remain per trace: those of the in-memory blueprint stream that
-    ``save(default_blueprint=...)`` creates, which 0.41 never releases.
+    sweep). Without it a worker keeps 4 idle threads per trace written. (A
+    blueprint sent with the recording would keep 2 more threads and the whole
+    recording's data alive: hence the separate ``seatrial.rbl``.)
     """
     try:
         import rerun_bindings
@@ -417,6 +422,29 @@ def _properties_markdown(vessel, trial_id, frame, detection, kt_rows, sims, gap,
 
 # --------------------------------------------------------------------------- blueprint
 
+BLUEPRINT_NAME = "seatrial.rbl"
+
+
+def write_blueprint(traces_dir: str | os.PathLike) -> Path:
+    """Write the traces' layout (``traces_dir/seatrial.rbl``) atomically; returns its path.
+
+    The viewer applies it to every seatrial trace it opens with it
+    (``rerun TRACE.rrd traces/seatrial.rbl``; ``seatrial show`` does this).
+    """
+    import rerun as rr  # noqa: F401 - the blueprint module needs the SDK loaded
+
+    traces_dir = Path(traces_dir)
+    traces_dir.mkdir(parents=True, exist_ok=True)
+    path = traces_dir / BLUEPRINT_NAME
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp")
+    try:
+        _blueprint(has_speed=True).save(APPLICATION_ID, str(tmp))
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return path
+
+
 def _blueprint(*, has_speed: bool):
     import rerun.blueprint as rrb
 
@@ -527,8 +555,9 @@ def _first_str(col) -> list:
 
 # --------------------------------------------------------------------------- viewer
 
-def viewer_command(path: str | os.PathLike) -> list[str]:
-    """Command line that opens ``path`` in the rerun viewer of the installed rerun-sdk."""
+def viewer_command(path: str | os.PathLike, blueprint: str | os.PathLike | None = None) -> list[str]:
+    """Command line that opens ``path`` (and the layout ``blueprint``, a .rbl) in the rerun
+    viewer of the installed rerun-sdk."""
     exe = Path(sys.executable).with_name("rerun.exe" if os.name == "nt" else "rerun")
     if exe.exists():
         cmd = [str(exe)]
@@ -536,10 +565,11 @@ def viewer_command(path: str | os.PathLike) -> list[str]:
         cmd = [found]
     else:
         cmd = [sys.executable, "-m", "rerun_cli"]
-    return cmd + [str(Path(path))]
+    return cmd + [str(Path(path))] + ([str(Path(blueprint))] if blueprint else [])
 
 
-def open_viewer(path: str | os.PathLike, *, env: Mapping[str, str] | None = None) -> subprocess.Popen:
+def open_viewer(path: str | os.PathLike, *, env: Mapping[str, str] | None = None,
+                blueprint: str | os.PathLike | None = None) -> subprocess.Popen:
     """Spawn the rerun viewer on ``path`` (detached) and return the process.
 
     Raises FileNotFoundError if the trace does not exist and ViewerUnavailableError
@@ -554,7 +584,9 @@ def open_viewer(path: str | os.PathLike, *, env: Mapping[str, str] | None = None
             f"cannot open the rerun viewer: no display (DISPLAY and WAYLAND_DISPLAY are unset). "
             f"Copy the file to a machine with a display and run `rerun {path}` there, "
             f"or use `seatrial show --print` to get the path.")
-    cmd = viewer_command(path)
+    if blueprint is None and (Path(path).parent.parent / BLUEPRINT_NAME).is_file():
+        blueprint = Path(path).parent.parent / BLUEPRINT_NAME  # traces/<vessel>/<trial>.rrd
+    cmd = viewer_command(path, blueprint)
     try:
         return subprocess.Popen(cmd, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
                                 start_new_session=True)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -97,14 +98,21 @@ def test_entity_paths(written, trial):
     assert {"/" + p for p in expected} <= set(reader.store().schema().entity_paths())
 
 
-def test_blueprint_has_the_views(written):
+def test_blueprint_has_the_views(tmp_path):
     from rerun.chunk import RrdReader
 
-    reader = RrdReader(str(written.path))
+    path = traces.write_blueprint(tmp_path)
+    assert path == tmp_path / "seatrial.rbl" and not list(tmp_path.glob(".*tmp"))
+    reader = RrdReader(str(path))
     (bp,) = reader.blueprints()
     paths = reader.store(store=bp).schema().entity_paths()
     views = [p for p in paths if p.startswith("/view/") and p.count("/") == 2]
-    assert len(views) == 6  # heading, rudder, yaw rate, residual, text log, document
+    assert len(views) == 7  # heading, rudder, yaw rate, residual, speed, text log, document
+
+
+def test_viewer_command_opens_trace_with_the_blueprint(tmp_path):
+    cmd = traces.viewer_command(tmp_path / "a.rrd", tmp_path / "seatrial.rbl")
+    assert cmd[-2:] == [str(tmp_path / "a.rrd"), str(tmp_path / "seatrial.rbl")]
 
 
 def test_series_equal_frame(written, trial):
@@ -227,8 +235,8 @@ def _native_threads() -> int | None:
 
 
 def test_threads_released_per_trace(tmp_path, trial):
-    # rerun 0.41 keeps 2 idle threads per saved blueprint (see traces._cleanup_recordings);
-    # the data recording's threads must be freed, else 4 per trace remain.
+    # the data recording's threads must be freed (traces._cleanup_recordings), else 4 per
+    # trace remain; with no embedded blueprint none should remain (allow 1 per trace of slack)
     frame = trial.frame.iloc[:50]
     traces.write_trace(tmp_path / "warm.rrd", vessel=trial.vessel, trial_id="warm", frame=frame)
     before = _native_threads()
@@ -236,4 +244,27 @@ def test_threads_released_per_trace(tmp_path, trial):
         pytest.skip("no /proc/self/status")
     for k in range(5):
         traces.write_trace(tmp_path / f"{k}.rrd", vessel=trial.vessel, trial_id=f"k{k}", frame=frame)
-    assert _native_threads() - before <= 2 * 5
+    assert _native_threads() - before <= 5
+
+
+def test_memory_does_not_grow_with_traces_written(tmp_path, trial):
+    """A long-lived worker writes thousands of traces: each must be freed (rerun 0.41 kept a
+    recording with an embedded blueprint alive, about 2.3 MB per 15-min 10 Hz trace)."""
+    def rss_mb() -> float:
+        with open("/proc/self/statm") as fh:
+            return int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 1e6
+
+    frame = pd.concat([trial.frame] * 4, ignore_index=True)
+    frame["t"] = np.arange(len(frame)) * 0.1
+    frame["timestamp"] = pd.Timestamp("2026-03-02", tz="UTC") + pd.to_timedelta(frame["t"], unit="s")
+    sims = {"m": frame["heading_deg"].to_numpy()}
+    for k in range(5):  # warm-up: allocator pools, imports
+        traces.write_trace(tmp_path / f"w{k}.rrd", vessel=trial.vessel, trial_id=f"w{k}", frame=frame,
+                           simulations=sims)
+    before = rss_mb()
+    for k in range(30):
+        traces.write_trace(tmp_path / f"{k}.rrd", vessel=trial.vessel, trial_id=f"k{k}", frame=frame,
+                           simulations=sims)
+    grown = rss_mb() - before
+    size = (tmp_path / "0.rrd").stat().st_size / 1e6
+    assert grown < 0.5 * 30 * size, f"RSS grew {grown:.0f} MB over 30 traces of {size:.1f} MB"
