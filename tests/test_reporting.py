@@ -20,6 +20,7 @@ def test_pipeline_traces_match_the_normalized_parquet(sample_run):
     gaps = con.execute("SELECT count(*) FROM model_gaps").fetchone()[0]
     con.close()
     assert rows, "the flagged policy traced nothing on the sample archive"
+    assert (out / "traces" / "seatrial.rbl").is_file()  # the layout shared by all traces
     assert failing <= {r[0] for r in rows}, "every trial failing IMO must be traced (--traces flagged)"
     for trial_id, norm, trace, _imo in rows:
         frame = pd.read_parquet(out / norm)
