@@ -81,10 +81,12 @@ def print_run(console, summary) -> None:
     crit = frames["criterion"]
     if not crit.empty:
         print_frame(console, crit, title="Predicted J [%] per vessel: given and J-optimal autopilot")
-    for vid, text in sorted(summary.narratives.items()):
-        if text:
-            console.print(f"[bold]Model gaps, {vid}[/bold]")
-            console.print(text, markup=False)
+    stored = frames["narratives"]
+    narratives = dict(zip(stored["vessel_id"], stored["narrative"])) if not stored.empty else {}
+    narratives.update({k: v for k, v in summary.narratives.items() if v})  # this run's, if any
+    for vid, text in sorted(narratives.items()):
+        console.print(f"[bold]Model gaps, {vid}[/bold]")
+        console.print(text, markup=False)
     rej = frames["rejects"]
     if not rej.empty:
         print_frame(console, rej, title=f"Rejected files ({len(rej)})")

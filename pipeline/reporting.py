@@ -103,4 +103,5 @@ def summary_frames(con) -> dict[str, pd.DataFrame]:
     out["criterion"] = _df(con, """SELECT vessel_id, scope, "constraint", J, J_course, J_rudder, J_rate, kp, kd
         FROM criterion WHERE trial_id IS NULL ORDER BY vessel_id, scope, "constraint" """)
     out["rejects"] = _df(con, "SELECT path, reason FROM files WHERE status = 'rejected' ORDER BY path")
+    out["narratives"] = _df(con, "SELECT vessel_id, narrative FROM gap_narratives ORDER BY vessel_id")
     return out

@@ -234,6 +234,8 @@ def _write_vessel_result(con, res, summary: RunSummary) -> None:
                             res.tables.get("weighting_factors", []))
         if "model_gaps" in res.tables or not res.warnings:
             db.replace_children(con, "model_gaps", "vessel_id", [res.vessel_id], res.tables.get("model_gaps", []))
+            db.replace_children(con, "gap_narratives", "vessel_id", [res.vessel_id],
+                                [{"vessel_id": res.vessel_id, "narrative": res.narrative}] if res.narrative else [])
         for trial_id, rel in res.traces.items():
             con.execute("UPDATE trials SET trace_path = ? WHERE trial_id = ? AND trace_path IS DISTINCT FROM ?",
                         [rel, trial_id, rel])

@@ -146,3 +146,14 @@ def test_simulate_then_run_recovers_the_true_indices(tmp_path):
         # realistic noise, delays and quantisation: issue #3 (c) bound of 0.5 %
         assert K == pytest.approx(truth[tid]["K"], rel=5e-3), tid
         assert T == pytest.approx(truth[tid]["T"], rel=5e-3), tid
+
+
+def test_noop_rerun_still_prints_the_stored_model_gap_narratives(sample_run):
+    from conftest import SAMPLE_TRIALS
+
+    out, _ = sample_run
+    res = runner.invoke(app, ["run", str(SAMPLE_TRIALS), "--out", str(out), "--no-progress"])
+    assert res.exit_code == 0, res.stderr
+    assert " 0 ingested, 0 rejected, 52 unchanged" in res.stdout
+    assert res.stdout.count("Model gaps, ") == 4
+    assert "neutral rudder angle" in res.stdout and "No further significant effect" in res.stdout
