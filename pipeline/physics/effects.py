@@ -56,6 +56,7 @@ import numpy as np
 
 from scipy.signal import lfilter
 
+from pipeline.physics.zigzag import LinearNomoto
 from pipeline.physics.nomoto import _check_uniform, simulate_heading
 
 # --------------------------------------------------------------------------------------
@@ -388,24 +389,14 @@ def _substep_grid(t: np.ndarray, h_max: float) -> tuple[int, float]:
 
 
 @dataclass(frozen=True)
-class NeutralRudderPlant:
-    """First-order Nomoto with a neutral rudder angle ``delta_r_deg`` [deg] (exact FOH).
+class NeutralRudderPlant(LinearNomoto):
+    """First-order Nomoto with a neutral rudder angle ``delta_r_deg`` [deg] (exact FOH):
+    :class:`pipeline.physics.zigzag.LinearNomoto` labelled with its effect.
 
     The zigzag simulator holds ``delta_r_deg`` during the approach (straight course).
     """
 
-    K: float
-    T: float
-    delta_r_deg: float = 0.0
     effect: str = field(default="neutral_rudder", init=False)
-
-    def initial_state(self, psi0_deg: float = 0.0, r0_deg_s: float = 0.0):
-        return (float(psi0_deg), float(r0_deg_s))
-
-    def run(self, t, rudder_deg, state):
-        psi, r = simulate_heading(t, rudder_deg, self.K, self.T, self.delta_r_deg,
-                                  r0_deg_s=state[1], psi0_deg=state[0])
-        return psi, r, (float(psi[-1]), float(r[-1]))
 
 
 @dataclass(frozen=True)
