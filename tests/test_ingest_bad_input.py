@@ -26,7 +26,7 @@ def _write(tmp_path, name: str, lines: list[str] | str, end: str = "\n"):
     return p
 
 
-def _reject(p, reason: str, match: str, v=None, meta=None):
+def check_rejected(p, reason: str, match: str, v=None, meta=None):
     with pytest.raises(TrialDataError, match=match) as exc:
         ingest_file(p, v or vessel(), meta or TrialMeta())
     assert exc.value.reason == reason
@@ -35,13 +35,13 @@ def _reject(p, reason: str, match: str, v=None, meta=None):
 
 
 def test_empty_file(tmp_path):
-    _reject(_write(tmp_path, "e.nmea", "\n\r\n  \n"), "empty_file", r"the file is empty")
+    check_rejected(_write(tmp_path, "e.nmea", "\n\r\n  \n"), "empty_file", r"the file is empty")
 
 
 def test_binary_garbage(tmp_path):
     p = tmp_path / "g.nmea"
     p.write_bytes(np.random.default_rng(0).integers(0, 256, 4096, dtype=np.uint8).tobytes())
-    _reject(p, "binary_garbage", r"binary garbage: \d+ control bytes")
+    check_rejected(p, "binary_garbage", r"binary garbage: \d+ control bytes")
 
 
 def test_truncated_last_line_dropped_with_warning(tmp_path, trial):
@@ -71,22 +71,22 @@ def test_some_bad_checksums_are_dropped_and_counted(tmp_path, trial):
 def test_mostly_bad_checksums_rejected(tmp_path, trial):
     lines = [ln[:-2] + ("00" if ln[-2:] != "00" else "01") if i % 3 else ln
              for i, ln in enumerate(nmea_lines(trial, "tag"))]
-    _reject(_write(tmp_path, "c.nmea", lines), "too_few_valid_lines", r"too few valid NMEA lines: \d+ of \d+")
+    check_rejected(_write(tmp_path, "c.nmea", lines), "too_few_valid_lines", r"too few valid NMEA lines: \d+ of \d+")
 
 
 def test_no_heading(tmp_path, trial):
     lines = [ln for ln in nmea_lines(trial, "tag") if "HDT" not in ln]
-    _reject(_write(tmp_path, "h.nmea", lines), "no_heading", r"field 'HDT/THS heading'.*no heading signal")
+    check_rejected(_write(tmp_path, "h.nmea", lines), "no_heading", r"field 'HDT/THS heading'.*no heading signal")
 
 
 def test_no_rudder(tmp_path, trial):
     lines = [ln for ln in nmea_lines(trial, "tag") if "RSA" not in ln]
-    _reject(_write(tmp_path, "r.nmea", lines), "no_rudder", r"field 'RSA rudder'.*no rudder signal")
+    check_rejected(_write(tmp_path, "r.nmea", lines), "no_rudder", r"field 'RSA rudder'.*no rudder signal")
 
 
 def test_too_short(tmp_path):
     tr = zigzag(duration_s=30.0)
-    _reject(_write(tmp_path, "s.nmea", nmea_lines(tr, "tag")), "too_short",
+    check_rejected(_write(tmp_path, "s.nmea", nmea_lines(tr, "tag")), "too_short",
             r"too short: 301 samples over 30.0 s")
 
 
@@ -105,7 +105,7 @@ def test_time_going_backwards_rejected(tmp_path, trial):
     body = text[1:]
     half = len(body) // 2
     p = _write(tmp_path, "b.csv", [text[0]] + body[half:] + body[:half])  # clock reset mid-record
-    _reject(p, "time_backwards", r"field 'timestamp'.*time goes backwards at 1 of \d+ steps")
+    check_rejected(p, "time_backwards", r"field 'timestamp'.*time goes backwards at 1 of \d+ steps")
 
 
 def test_duplicate_timestamps_collapsed(tmp_path, trial):
@@ -130,7 +130,7 @@ def test_gaps_flagged(tmp_path, trial):
 def test_gaps_dominating_rejected(tmp_path, trial):
     text = canonical_csv(trial).splitlines()
     rows = [text[0]] + [r for i, r in enumerate(text[1:]) if i % 400 < 100]
-    _reject(_write(tmp_path, "g.csv", rows), "too_short", r"gaps dominate the record: \d+ gaps cover")
+    check_rejected(_write(tmp_path, "g.csv", rows), "too_short", r"gaps dominate the record: \d+ gaps cover")
 
 
 def test_heading_wrapping_through_360_is_unwrapped(tmp_path):
@@ -144,7 +144,7 @@ def test_heading_wrapping_through_360_is_unwrapped(tmp_path):
 def test_rudder_sign_contradicting_yaw_response_nmea(tmp_path, trial):
     tr = dataclasses.replace(trial, rudder=-trial.rudder)
     p = _write(tmp_path, "s.nmea", nmea_lines(tr, "tag"))
-    err = _reject(p, "rudder_sign", r"field 'RSA rudder'.*rudder sign contradicts the yaw response.*"
+    err = check_rejected(p, "rudder_sign", r"field 'RSA rudder'.*rudder sign contradicts the yaw response.*"
                   r"set `rudder_sign = \"port\"` in vessel.toml")
     assert err.field == "RSA rudder"
     # ... and the named fix works
@@ -155,52 +155,52 @@ def test_rudder_sign_contradicting_yaw_response_nmea(tmp_path, trial):
 def test_rudder_sign_contradicting_yaw_response_format_file(tmp_path, trial):
     tr = dataclasses.replace(trial, rudder=-trial.rudder)  # this logger writes + = starboard after all
     p = _write(tmp_path, "s.csv", bridgelog_eu(tr), end="")
-    _reject(p, "rudder_sign", r"rudder_sign = \"port\"` in vessel.toml or flip `sign` of "
+    check_rejected(p, "rudder_sign", r"rudder_sign = \"port\"` in vessel.toml or flip `sign` of "
             r"\[columns.rudder\] in .*bridgelog_eu.toml", meta=TrialMeta(format="bridgelog_eu"))
 
 
 def test_rot_in_deg_per_s_declared_deg_per_min(tmp_path, trial):
     tr = dataclasses.replace(trial, rot=np.round(trial.rot / 60.0, 3))  # deg/s written in ROT
     p = _write(tmp_path, "u.nmea", nmea_lines(tr, "tag"))
-    _reject(p, "implausible_units", r"field 'ROT rate of turn'.*disagrees with the heading change "
+    check_rejected(p, "implausible_units", r"field 'ROT rate of turn'.*disagrees with the heading change "
             r"by a factor 6\d.*declared unit deg/min")
 
 
 def test_rot_sign_opposite_to_heading_change(tmp_path, trial):
     tr = dataclasses.replace(trial, rot=-trial.rot)
-    _reject(_write(tmp_path, "u.nmea", nmea_lines(tr, "tag")), "implausible_units",
+    check_rejected(_write(tmp_path, "u.nmea", nmea_lines(tr, "tag")), "implausible_units",
             r"opposite sign of the heading change")
 
 
 def test_heading_outside_0_360(tmp_path, trial):
     tr = dataclasses.replace(trial, heading=trial.heading - 180.0)
-    _reject(_write(tmp_path, "h.csv", canonical_csv(tr)), "implausible_units",
+    check_rejected(_write(tmp_path, "h.csv", canonical_csv(tr)), "implausible_units",
             r"field 'heading_deg'.*heading values -\d+.\d\.\.-?\d+.\d deg are outside 0\.\.360")
 
 
 def test_rudder_beyond_60_deg(tmp_path, trial):
     tr = dataclasses.replace(trial, rudder=trial.rudder * 10)  # e.g. tenths of a degree
-    _reject(_write(tmp_path, "r.csv", canonical_csv(tr)), "implausible_units",
+    check_rejected(_write(tmp_path, "r.csv", canonical_csv(tr)), "implausible_units",
             r"field 'rudder_deg'.*rudder angles up to 100.0 deg are beyond ±60 deg")
 
 
 def test_nmea_without_time_source(tmp_path, trial):
     lines = [ln for ln in nmea_lines(trial, "bare") if "RMC" not in ln]
-    _reject(_write(tmp_path, "n.txt", lines), "no_time_source",
+    check_rejected(_write(tmp_path, "n.txt", lines), "no_time_source",
             r"no time source: no TAG block times, no ISO-8601 prefixes and fewer than two RMC/ZDA fixes")
 
 
 def test_unsupported_file_type(tmp_path):
-    _reject(_write(tmp_path, "x.xlsx", "PK..."), "unsupported_type", r"unsupported file type '\.xlsx'")
+    check_rejected(_write(tmp_path, "x.xlsx", "PK..."), "unsupported_type", r"unsupported file type '\.xlsx'")
 
 
 def test_csv_with_a_foreign_header(tmp_path):
-    _reject(_write(tmp_path, "f.csv", ["Zeit;Kurs;Ruder", "1;2;3"]), "unsupported_type",
+    check_rejected(_write(tmp_path, "f.csv", ["Zeit;Kurs;Ruder", "1;2;3"]), "unsupported_type",
             r"not a canonical CSV.*`format = \"NAME\"` in the sidecar")
 
 
 def test_unreadable_file(tmp_path):
-    _reject(tmp_path / "missing.nmea", "io_error", r"cannot be read")
+    check_rejected(tmp_path / "missing.nmea", "io_error", r"cannot be read")
 
 
 def test_tag_blocks_with_bad_tag_checksum_only(tmp_path, trial):
@@ -209,7 +209,7 @@ def test_tag_blocks_with_bad_tag_checksum_only(tmp_path, trial):
         head, _, rest = ln[1:].partition("\\")
         text, _, cs = head.partition("*")
         lines.append(f"\\{text}*{int(cs, 16) ^ 0x10:02X}\\{rest}")
-    _reject(_write(tmp_path, "t.nmea", lines), "too_few_valid_lines", r"failed the checksum")
+    check_rejected(_write(tmp_path, "t.nmea", lines), "too_few_valid_lines", r"failed the checksum")
 
 
 def test_stamps_in_unix_seconds_with_ms_elsewhere(tmp_path):
