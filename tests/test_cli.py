@@ -157,3 +157,15 @@ def test_noop_rerun_still_prints_the_stored_model_gap_narratives(sample_run):
     assert " 0 ingested, 0 rejected, 52 unchanged" in res.stdout
     assert res.stdout.count("Model gaps, ") == 4
     assert "neutral rudder angle" in res.stdout and "No further significant effect" in res.stdout
+
+
+def test_gaps_command_reruns_the_workflow_for_one_vessel(sample_run, tmp_path):
+    out, _ = sample_run
+    work = tmp_path / "out"
+    shutil.copytree(out, work)
+    res = runner.invoke(app, ["gaps", "--out", str(work), "--vessel", "tanker-b", "--traces", "none"])
+    assert res.exit_code == 0, res.stderr
+    assert res.stdout.startswith("Model gaps, tanker-b") and "Model gaps, cargo-a" not in res.stdout
+    assert "neutral rudder angle" in res.stdout and "delta_r_deg = -0.40" in res.stdout  # true δr -0.4°
+    res = runner.invoke(app, ["gaps", "--out", str(work), "--vessel", "nope"])
+    assert res.exit_code == 1 and "no vessel 'nope'" in res.stderr
