@@ -48,7 +48,9 @@ MAGNITUDES: dict[str, tuple[str, tuple[float, ...]]] = {
 
 
 @dataclass(frozen=True)
-class _Det:
+class StubDetection:
+    """The fields of pipeline.detect.Detection that vessel_gaps reads (tests use it too)."""
+
     kind: str
     rudder_nominal_deg: float
     trigger_nominal_deg: float
@@ -105,7 +107,7 @@ def synthetic_vessel(effect: str | None, magnitude: float, seed: int,
                               "yaw_rate_deg_s": z.yaw_rate_deg_s + rng.normal(0, 0.01, z.t.size),
                               "speed_mps": speed})
         trials.append((f"s{seed}_{j}_{amp:g}{'p' if side < 0 else 's'}", frame,
-                       _Det("zigzag", amp, amp, side)))
+                       StubDetection("zigzag", amp, amp, side)))
     return _Vessel(), trials
 
 
@@ -136,7 +138,7 @@ def archive_vessel(K: float, T: float, delta_r: float, seed: int, *, speed_mps: 
         frame = pd.DataFrame({"t": rec.t, "heading_deg": np.unwrap(rec.heading_deg, period=360.0),
                               "rudder_deg": rec.rudder_deg, "yaw_rate_deg_s": rec.rot_deg_min / 60.0,
                               "speed_mps": rec.speed_kn * 0.5144})
-        trials.append((f"a{seed}_{j}_{d:g}{'s' if side > 0 else 'p'}", frame, _Det("zigzag", d, d, side)))
+        trials.append((f"a{seed}_{j}_{d:g}{'s' if side > 0 else 'p'}", frame, StubDetection("zigzag", d, d, side)))
     return _Vessel("archive", lpp_m, speed_mps), trials
 
 

@@ -11,7 +11,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from bench.bench_gaps import synthetic_vessel
+from bench.bench_gaps import StubDetection, synthetic_vessel
 from pipeline.gaps import vessel_gaps
 
 MARIN = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "kvlcc2_marin"
@@ -82,15 +82,6 @@ def test_rows_load_into_model_gaps_table():
 
 
 @dataclass(frozen=True)
-class _Det:
-    kind: str
-    rudder_nominal_deg: float
-    trigger_nominal_deg: float
-    first_side: int
-    periods: tuple = ()
-
-
-@dataclass(frozen=True)
 class _KVLCC2:
     id: str = "kvlcc2_marin"
     lpp_m: float = 320.0  # MARIN README: Lpp 320 m, u about 7.98 m/s
@@ -112,7 +103,7 @@ def _marin_trials():
         frame = pd.DataFrame({"t": t, "heading_deg": a[:, 4], "rudder_deg": delta,
                               "yaw_rate_deg_s": a[:, 8], "speed_mps": np.hypot(a[:, 5], a[:, 6])})
         trials.append((f.stem.replace("MARIN_FREE_KVLCC2_", ""), frame,
-                       _Det("zigzag", amp, amp, int(np.sign(delta[k] - delta[0])))))
+                       StubDetection("zigzag", amp, amp, int(np.sign(delta[k] - delta[0])))))
     return trials
 
 
