@@ -9,14 +9,8 @@ Two layers (ARCHITECTURE.md):
   recorded (sensor noise, quantisation, compass heading wrapped to 0..360,
   ROT in deg/min, speed, dead-reckoned position) plus the truth.
   Randomness only through the ``rng`` argument (``np.random.default_rng``).
-* writers, one per raw format of ARCHITECTURE.md "Raw formats" (in
-  :mod:`pipeline.rawwriters`, re-exported here):
-  :func:`write_nmea_tag`, :func:`write_nmea_iso`, :func:`write_nmea_bare`,
-  :func:`write_canonical_csv`, :func:`write_bridgelog_eu`, plus
-  :func:`write_vessel_toml` and :func:`write_sidecar`. Each writes a temporary
-  name in the same folder and renames it. Lines are built column-wise with
-  pyarrow string kernels and NMEA checksums by one ``np.bitwise_xor.reduceat``
-  (no per-line Python), so a 15-minute 10 Hz trial takes milliseconds.
+* writers, one per raw format of ARCHITECTURE.md "Raw formats": see
+  :mod:`pipeline.rawwriters` (re-exported here).
 
 :func:`simulate_fleet` writes a whole synthetic archive from one seed.
 
