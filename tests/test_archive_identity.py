@@ -297,7 +297,7 @@ def test_a_version_1_database_migrates_to_pair_keys(tmp_path):
     con.close()
     con = db.open_database(path)
     try:
-        assert db.current_version(con) == db.SCHEMA_VERSION == 3  # 1 -> 2 -> 3 in one open
+        assert db.current_version(con) == db.SCHEMA_VERSION == 4  # 1 -> 2 -> 3 -> 4 in one open
         pk = _primary_keys(con)
         assert pk["trials"] == "PRIMARY KEY(vessel_id, trial_id)"
         assert pk["zigzag_periods"] == "PRIMARY KEY(vessel_id, trial_id, reversal)"
@@ -306,7 +306,15 @@ def test_a_version_1_database_migrates_to_pair_keys(tmp_path):
         # version 3 renamed criterion."constraint" (speed_constraint), added trials.loading, notes and
         # made trials.trial_date a DATE (NULL in this row, before and after)
         renamed = {"criterion": {"constraint": "speed_constraint"}}
-        added = {"trials": ["loading", "notes", "trial_date"]}
+        # version 4 added the measured trigger, approach speed and full-scale K, T (NULL until re-read)
+        v4 = {"trials": ["trigger_measured_deg", "approach_speed_mps", "approach_speed_source"],
+              "zigzag_characteristics": ["trigger_measured_deg"],
+              "kt_estimates": ["speed_mps", "K_full_scale", "T_full_scale"]}
+        for t, cols in v4.items():
+            assert con.execute(f"SELECT count(*) FROM {t} WHERE " + " OR ".join(f"{c} IS NOT NULL" for c in cols)
+                               ).fetchone()[0] == 0
+        added = {"trials": ["loading", "notes", "trial_date", *v4["trials"]],
+                 "zigzag_characteristics": v4["zigzag_characteristics"], "kt_estimates": v4["kt_estimates"]}
         assert con.execute("SELECT count(*) FROM trials WHERE trial_date IS NOT NULL").fetchone()[0] == 0
         for t, df in before.items():
             after = con.execute(f"SELECT * FROM {t} ORDER BY ALL").df().drop(columns=added.get(t, []))

@@ -196,3 +196,14 @@ def test_marin_overshoots(name):
     assert c["imo_first_overshoot_deg"] == pytest.approx(first, abs=0.5)
     assert c["imo_second_overshoot_deg"] == pytest.approx(second, abs=0.5)
     assert c["imo_pass"] is True  # L/V = 40 s: limits 20/40 deg (10/10), 25 deg (20/20)
+
+
+def test_zigzag_label_is_rudder_over_trigger():
+    """MSC.137(76) §5.3.3 / ITTC 7.5-04-02-01 name a zigzag rudder/trigger: a 10/5 is not a 10/10."""
+    from seatrial.physics.imo import zigzag_label
+
+    assert zigzag_label(10.0, 5.0) == "10/5"
+    assert zigzag_label(20.0, 10.0) == "20/10"
+    assert zigzag_label(15.0, 1.4) == "15/1.4"
+    assert zigzag_label(35, 5) == "35/5"
+    assert zigzag_label(None, 5.0) is None and zigzag_label(10.0, float("nan")) is None

@@ -74,3 +74,25 @@ def imo_verdict(l_over_v_s: float, rudder_deg: float, trigger_deg: float,
         return ImoVerdict(first, second, None, f"{' and '.join(missing)} overshoot not measured")
     failed = [f"{name} overshoot {value:.1f} > {lim:.1f} deg" for value, lim, name in checks if value > lim]
     return ImoVerdict(first, second, not failed, "; ".join(failed) or None)
+
+
+def zigzag_label(rudder_deg: float | None, trigger_deg: float | None) -> str | None:
+    """The name of a zigzag, rudder/trigger [deg]: ``"10/5"``, ``"20/10"``, ``"15/1"``.
+
+    IMO MSC.137(76) §5.3.3 and ITTC 7.5-04-02-01 name a zigzag by its rudder angle and
+    heading trigger in that order (10°/10°, 20°/20°; model basins also run 5/1 to 35/5).
+    Whole degrees print without decimals, anything else to 0.1° (``"15/1.4"``). None
+    when either angle is missing or not finite. The one label every table, narrative,
+    trace and query uses."""
+    def fmt(x: float) -> str:
+        v = round(float(x), 1)
+        return f"{v:.0f}" if v == round(v) else f"{v:.1f}"
+
+    if rudder_deg is None or trigger_deg is None:
+        return None
+    try:
+        if not (math.isfinite(float(rudder_deg)) and math.isfinite(float(trigger_deg))):
+            return None
+    except (TypeError, ValueError):
+        return None
+    return f"{fmt(rudder_deg)}/{fmt(trigger_deg)}"

@@ -629,7 +629,8 @@ def _vessel_from_row(r: dict) -> Vessel:
                   speed_kn=r["speed_kn"], rudder_area_m2=r["rudder_area_m2"],
                   rudder_aspect_ratio=r["rudder_aspect_ratio"], propeller_diameter_m=r["propeller_diameter_m"],
                   wake_fraction=r["wake_fraction"], thrust_deduction=r["thrust_deduction"],
-                  rudder_sign=r["rudder_sign"], resistance=pick("resistance_", Resistance),
+                  rudder_sign=r["rudder_sign"], scale_ratio=r.get("scale_ratio") or 1.0,
+                  resistance=pick("resistance_", Resistance),
                   derivatives=pick("derivative_", Derivatives), autopilot=pick("autopilot_", Autopilot))
 
 

@@ -23,13 +23,15 @@ from seatrial.errors import SeatrialError
 from seatrial.resources import SQL_DIR
 
 DB_NAME = "fleet.duckdb"  # the database's file name in the output folder
-SCHEMA_VERSION = 3
+SCHEMA_VERSION = 4
 # Migrations: version -> list of SQL files (relative to sql/migrations) taking a
 # database from that version to the next, run in the same transaction as the schema.
 #   1 -> 2: version 1 keyed a trial by trial_id, version 2 by (vessel_id, trial_id)
 #           (trials, zigzag_periods, zigzag_characteristics, kt_estimates rebuilt).
 #   2 -> 3: speed_constraint, delta_bic renames; trials.trial_date a DATE, trials.loading, notes.
-MIGRATIONS: dict[int, list[str]] = {1: ["002_trial_key_vessel_trial.sql"], 2: ["003_sql_surface.sql"]}
+#   3 -> 4: new columns of issue #12 (measured trigger, approach speed, full-scale K, T, scale_ratio).
+MIGRATIONS: dict[int, list[str]] = {1: ["002_trial_key_vessel_trial.sql"], 2: ["003_sql_surface.sql"],
+                                    3: ["004_real_ships.sql"]}
 TRIAL_KEY = ("vessel_id", "trial_id")
 
 

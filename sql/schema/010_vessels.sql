@@ -26,5 +26,6 @@ CREATE TABLE IF NOT EXISTS vessels (
     derivative_x_rr         DOUBLE,
     autopilot_kp            DOUBLE,
     autopilot_kd            DOUBLE,
-    config_sha256           VARCHAR NOT NULL   -- sha256 of vessel.toml
+    config_sha256           VARCHAR NOT NULL,   -- sha256 of vessel.toml
+    scale_ratio DOUBLE   -- lambda = ship length / model length [-] (1: full scale)
 );

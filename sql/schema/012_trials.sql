@@ -20,5 +20,8 @@ CREATE TABLE IF NOT EXISTS trials (
     normalized_path      VARCHAR NOT NULL,   -- Parquet, relative to the output folder
     trace_path           VARCHAR,            -- .rrd, relative to the output folder, when written
     warnings             VARCHAR,
+    trigger_measured_deg DOUBLE, -- median heading deviation at the rudder reversals [deg] (the trigger the helmsman actually used)
+    approach_speed_mps DOUBLE, -- approach speed U0 [m/s] used for K', T' (docs/conventions.md: mean measured speed before the first execute)
+    approach_speed_source VARCHAR, -- measured | nominal (vessel.toml speed: no usable measured speed, flagged)
     PRIMARY KEY (vessel_id, trial_id)
 );

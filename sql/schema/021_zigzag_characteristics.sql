@@ -33,5 +33,6 @@ CREATE TABLE IF NOT EXISTS zigzag_characteristics (
     imo_reason                VARCHAR,            -- why it failed or does not apply
     l_over_v_s                DOUBLE,             -- L/V [s]
     flags                     VARCHAR,            -- e.g. fewer than 3 periods
+    trigger_measured_deg DOUBLE, -- median heading deviation at the rudder reversals [deg]
     PRIMARY KEY (vessel_id, trial_id)
 );

@@ -17,5 +17,8 @@ CREATE TABLE IF NOT EXISTS kt_estimates (
     status           VARCHAR NOT NULL,   -- ok | failed | not_applicable
     reason           VARCHAR,            -- why not ok
     flags            VARCHAR,            -- e.g. K t_r/2 beyond the quick method's range
+    speed_mps DOUBLE, -- speed U used for K', T' [m/s] (the trial's approach speed)
+    K_full_scale DOUBLE, -- K at full scale [1/s] (Froude: K / sqrt(scale_ratio))
+    T_full_scale DOUBLE, -- T at full scale [s] (Froude: T sqrt(scale_ratio))
     PRIMARY KEY (vessel_id, trial_id, method)
 );
