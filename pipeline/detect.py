@@ -26,6 +26,26 @@ Definitions (also used by seatrial.physics.journee.zigzag_characteristics):
 - characteristics: mean over periods 2 and 3 (the first carries the transient);
   fewer periods are used with a flag.
 
+Kind and nominal angles from the data alone (no sidecar; docs/conventions.md §4):
+
+- a zigzag's rudder is bang-bang: it holds a plateau at +-d about its centre between
+  one ramp's end and the next execute, every plateau at the same amplitude
+  (``_rudder_structure``: MIN_PLATEAU_FRACTION, MAX_LEVEL_SPREAD); an autopilot's rudder
+  makes small, irregular corrections and holds no plateau. A record with at least 3
+  executes is a zigzag when the median heading deviation at the reversals (on the side
+  of the previous rudder) reaches ``COURSE_KEEPING_DEVIATION_DEG``, or reaches
+  ``MIN_ZIGZAG_DEVIATION_DEG`` with a bang-bang rudder (a 5/1, 10/1, 15/1 reverses at
+  about 1 deg); else course keeping.
+- nominal rudder angle: the median plateau amplitude, snapped to a standard angle
+  (``STANDARD_ANGLES``, 5..35 deg) within ``STANDARD_ANGLE_SNAP_DEG``; nominal trigger:
+  the largest standard trigger (``STANDARD_TRIGGERS``: 1, 5, 10, 15, 20 deg) at most
+  ``TRIGGER_ORDER_EARLY_DEG`` above the smallest deviation at a reversal (helmsman delays
+  only add to it). The name of the zigzag is rudder/trigger
+  (seatrial.physics.imo.zigzag_label: "10/5", "15/1").
+- measured trigger (``trigger_measured_deg``): the median heading deviation at the
+  reversals, on the side of the previous rudder [deg], i.e. the trigger plus the median
+  yaw r x helmsman delay: what the helmsman actually did (stored beside the nominal one).
+
 Sidecar against data (the data wins; never stored silently with the sidecar's label):
 
 - ``kind = "zigzag"`` but fewer than 3 rudder executes, or a median heading deviation
@@ -58,7 +78,13 @@ from seatrial.physics.imo import imo_verdict
 from seatrial.rows import row_value
 from seatrial.vessel import TrialMeta, Vessel
 
+#: standard nominal rudder angles of zigzags [deg]: 10 and 20 at sea (IMO MSC.137(76) §5.3.3,
+#: the 10/10 and 20/20), 5 to 35 in steps of 5 in model basins (free-running model tests,
+#: ITTC 7.5-02-06-01; the tanker model tests of issue #12 run 5/1 to 35/5)
 STANDARD_ANGLES = (5.0, 10.0, 15.0, 20.0, 25.0, 30.0, 35.0)
+#: standard heading triggers [deg]: 10 and 20 (MSC.137(76)), 1 and 5 of the small-angle basin
+#: zigzags (5/1, 10/1, 15/1, 10/5, 35/5), 10 of a 20/10, 15 of a 15/15 (issue #12)
+STANDARD_TRIGGERS = (1.0, 5.0, 10.0, 15.0, 20.0)
 
 # --- checks of the sidecar against the data (module docstring "Sidecar against data") ---
 #: a record the sidecar calls a zigzag is one only if the median heading deviation at the
@@ -117,6 +143,17 @@ MIN_RUDDER_AMPLITUDE_DEG = 2.0
 RAMP_HYSTERESIS = 0.6
 #: ... and the ramp's line is fitted to the samples between these fractions of the swing [-]
 RAMP_FIT_FRACTIONS = (0.15, 0.85)
+#: a zigzag rudder is bang-bang (docs/conventions.md §4): between a ramp's end and the next
+#: execute it holds its plateau, i.e. stays within max(PLATEAU_TOL[0] [deg], PLATEAU_TOL[1] x
+#: the plateau amplitude) of the plateau level, for at least MIN_PLATEAU_FRACTION of the samples,
+#: and the plateau amplitudes |level - centre| spread by at most MAX_LEVEL_SPREAD of their median.
+#: Measured (seatrial.sim.simulate, 2 and 10 Hz, rudder noise 0.05 deg, quantisation 0.1 deg):
+#: 198 zigzags 5/1 ... 35/5 of fleet vessels hold >= 99.6 % with a spread <= 0.22; 120 course-
+#: keeping records of simulate_fleet (seeds 0-9, PD autopilot, wave yaw, disturbances) hold
+#: <= 43 % with a spread >= 0.76; the MARIN KVLCC2 runs 100 % and <= 0.08.
+PLATEAU_TOL = (0.5, 0.1)
+MIN_PLATEAU_FRACTION = 0.8
+MAX_LEVEL_SPREAD = 0.5
 
 
 @dataclass
@@ -130,6 +167,7 @@ class Detection:
     characteristics: dict | None = None                         # zigzag_characteristics row
     segments: list[tuple[float, float]] = field(default_factory=list)  # course keeping (t0, t1) [s]
     warnings: list[str] = field(default_factory=list)
+    trigger_measured_deg: float | None = None    # median deviation at the reversals [deg] (module docstring)
 
 
 # --------------------------------------------------------------------------- small helpers
@@ -355,6 +393,29 @@ def _find_ramps(t, d) -> _Ramps | None:
     return _Ramps(center, amp, sides, t_exec, t_end, rate, levels, app)
 
 
+def _rudder_structure(t, d, ramps: _Ramps) -> tuple[float, float]:
+    """(plateau fraction, level spread) of the rudder between executes.
+
+    plateau fraction [-]: of the samples from one ramp's end to the next execute (every
+    complete half cycle), the share within max(PLATEAU_TOL) of that plateau's level;
+    level spread [-]: (max - min) of the plateau amplitudes |level - centre| over their median."""
+    n = len(ramps.t_exec)
+    on, tot = 0, 0
+    for i in range(n - 1):
+        sel = (t >= ramps.t_end[i]) & (t < ramps.t_exec[i + 1])
+        k = int(np.count_nonzero(sel))
+        if k == 0:
+            continue
+        tol = max(PLATEAU_TOL[0], PLATEAU_TOL[1] * abs(ramps.level[i] - ramps.center))
+        on += int(np.count_nonzero(np.abs(d[sel] - ramps.level[i]) <= tol))
+        tot += k
+    frac = on / tot if tot else 0.0
+    a = np.abs(np.asarray(ramps.level) - ramps.center)
+    med = float(np.median(a))
+    spread = float((a.max() - a.min()) / med) if med > 0 else math.inf
+    return frac, spread
+
+
 def _trigger_contradiction(t, y, te, sides, exc, trig, hw) -> str | None:
     """Why the heading record contradicts a nominal trigger ``trig`` [deg], or None.
 
@@ -429,17 +490,26 @@ def _base_course(t, psi, t_first: float) -> tuple[float, str | None]:
     return float(np.mean(psi[sel])), None
 
 
-def _kind_from_reversals(meta_kind: str | None, med_exc: float, n: int) -> tuple[str | None, str | None]:
+def _kind_from_reversals(meta_kind: str | None, med_exc: float, n: int,
+                         bang_bang: bool) -> tuple[str | None, str | None]:
     """(kind, warning) of a record with rudder reversals whose median heading deviation at the
-    reversals, on the side of the previous rudder, is ``med_exc`` [deg]; kind None: a zigzag."""
+    reversals, on the side of the previous rudder, is ``med_exc`` [deg]; kind None: a zigzag.
+
+    Without a sidecar kind, a record is a zigzag when that deviation reaches
+    COURSE_KEEPING_DEVIATION_DEG, or when its rudder is bang-bang (``bang_bang``,
+    :func:`_rudder_structure`) and it reaches MIN_ZIGZAG_DEVIATION_DEG: a helmsman reverses at
+    the trigger, 1 deg in a 5/1, 10/1 or 15/1, where an autopilot's small, irregular corrections
+    reverse about the set course (median deviation about -0.2 deg on simulated course keeping)."""
     if meta_kind == "zigzag" and med_exc < MIN_ZIGZAG_DEVIATION_DEG:
         return "other", (f"sidecar kind = 'zigzag' contradicts the data: the median heading deviation at "
                          f"the {n - 1} rudder reversals is {med_exc:.2f} deg (a zigzag reverses at the "
                          f"trigger, at least {MIN_ZIGZAG_DEVIATION_DEG:g} deg); not analysed as a zigzag "
                          "(kind 'other')")
-    if med_exc < COURSE_KEEPING_DEVIATION_DEG and meta_kind != "zigzag":
-        return "course_keeping", None
-    return None, None
+    if meta_kind == "zigzag" or med_exc >= COURSE_KEEPING_DEVIATION_DEG:
+        return None, None
+    if bang_bang and med_exc >= MIN_ZIGZAG_DEVIATION_DEG:
+        return None, None
+    return "course_keeping", None
 
 
 def _nominal_rudder(ramps: _Ramps, meta_rudder: float | None) -> tuple[float, str | None]:
@@ -462,9 +532,10 @@ def _nominal_rudder(ramps: _Ramps, meta_rudder: float | None) -> tuple[float, st
 def _trigger_from_data(exc: np.ndarray) -> float:
     """The trigger [deg] the reversals show: helmsman delays put the deviation at the execute
     beyond it (an early order up to TRIGGER_ORDER_EARLY_DEG short of it), so the largest
-    standard angle at most that above the smallest deviation ``exc`` [deg]."""
+    standard trigger (STANDARD_TRIGGERS) at most that above the smallest deviation ``exc``
+    [deg], when less than TRIGGER_SNAP_MAX_DEG below it; else that deviation to 0.1 deg."""
     base = float(np.min(exc))
-    cands = [s for s in STANDARD_ANGLES if s <= base + TRIGGER_ORDER_EARLY_DEG]
+    cands = [s for s in STANDARD_TRIGGERS if s <= base + TRIGGER_ORDER_EARLY_DEG]
     return max(cands) if cands and base - max(cands) < TRIGGER_SNAP_MAX_DEG else round(base, 1)
 
 
@@ -582,8 +653,8 @@ def _periods_used(per: list[dict]) -> tuple[list[dict], list[str]]:
     return use, flags
 
 
-def _characteristics(use, per, ramps: _Ramps, rev: _Reversals, *, rudder_nom, trig, first_side, psi0,
-                     sigma, te, t_end, vessel: Vessel | None, flags: list[str]) -> dict:
+def _characteristics(use, per, ramps: _Ramps, rev: _Reversals, *, rudder_nom, trig, trig_measured, first_side,
+                     psi0, sigma, te, t_end, vessel: Vessel | None, flags: list[str]) -> dict:
     """The zigzag_characteristics row: means over the periods ``use``, the IMO MSC.137(76)
     overshoots and verdict (seatrial.physics.imo; L/V from ``vessel``, none without one)."""
     n = len(te)
@@ -599,6 +670,7 @@ def _characteristics(use, per, ramps: _Ramps, rev: _Reversals, *, rudder_nom, tr
     da_all = 0.5 * float(np.median(np.abs(np.diff(d_levels))))
     char = {
         "kind": "zigzag", "rudder_nominal_deg": rudder_nom, "trigger_nominal_deg": trig,
+        "trigger_measured_deg": trig_measured,
         "first_side": first_side, "psi0_deg": psi0, "n_executes": n, "n_periods": len(per),
         "periods_used": ",".join(str(p["period"]) for p in use),
         "d_a_deg": mean("d_a_deg") if use else da_all,
@@ -666,7 +738,9 @@ def detect_trial(frame: pd.DataFrame, vessel: Vessel | None, meta: TrialMeta | N
     hw = max(LINE_FIT_SAMPLES * dt_med, LINE_FIT_MIN_S)  # half-width of local line fits [s]
     y_ex = np.array([_line_at(t, y, te[i], hw) for i in range(n)])
     exc = np.array([sides[i - 1] * y_ex[i] for i in range(1, n)])  # deviation at reversal, side of prior rudder
-    kind, why = _kind_from_reversals(meta.kind, float(np.median(exc)), n)
+    plateau_fraction, level_spread = _rudder_structure(t, d, ramps)
+    bang_bang = plateau_fraction >= MIN_PLATEAU_FRACTION and level_spread <= MAX_LEVEL_SPREAD
+    kind, why = _kind_from_reversals(meta.kind, float(np.median(exc)), n, bang_bang)
     if kind is not None:
         if why:
             warnings.append(why)
@@ -690,9 +764,11 @@ def detect_trial(frame: pd.DataFrame, vessel: Vessel | None, meta: TrialMeta | N
     rows = _reversal_rows(te, sides, ramps, y_ex, rev, per)
     use, period_flags = _periods_used(per)
     flags = sidecar_flags + period_flags
-    char = _characteristics(use, per, ramps, rev, rudder_nom=rudder_nom, trig=trig, first_side=first_side,
-                            psi0=psi0, sigma=sigma, te=te, t_end=float(t[-1]), vessel=vessel, flags=flags)
+    trig_measured = float(np.median(exc))
+    char = _characteristics(use, per, ramps, rev, rudder_nom=rudder_nom, trig=trig, trig_measured=trig_measured,
+                            first_side=first_side, psi0=psi0, sigma=sigma, te=te, t_end=float(t[-1]),
+                            vessel=vessel, flags=flags)
     warnings += flags
     return Detection(kind="zigzag", rudder_nominal_deg=rudder_nom, trigger_nominal_deg=trig,
                      first_side=first_side, psi0_deg=psi0, periods=rows, characteristics=char,
-                     segments=[], warnings=warnings)
+                     segments=[], warnings=warnings, trigger_measured_deg=trig_measured)
