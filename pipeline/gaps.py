@@ -64,6 +64,7 @@ from seatrial.physics.gap_fit import (
     start_for,
     whiten,
 )
+from seatrial.physics.imo import zigzag_label
 
 BIC_THRESHOLD = -10.0
 MAX_STEPS = 4
@@ -578,11 +579,11 @@ def _speed_loss_verdict(trials: list[Trial], log: list, effects: list[str]) -> s
 
 def _concentration(trials: list[Trial], fit: Fit, gaps: dict) -> str:
     parts = []
-    by_amp: dict[float, list[np.ndarray]] = {}
+    by_amp: dict[tuple[float, float], list[np.ndarray]] = {}  # per zigzag (rudder, trigger)
     by_side: dict[int, list[np.ndarray]] = {}
     for tr, m in zip(trials, fit.model_raw):
         e = tr.heading_raw - m
-        by_amp.setdefault(tr.amp_deg, []).append(e)
+        by_amp.setdefault((tr.amp_deg, tr.trigger_deg), []).append(e)
         by_side.setdefault(tr.first_side, []).append(e)
 
     def rms(es):
@@ -590,7 +591,7 @@ def _concentration(trials: list[Trial], fit: Fit, gaps: dict) -> str:
         return float(np.sqrt(np.mean(c ** 2)))
 
     if len(by_amp) > 1:
-        parts.append("by amplitude " + ", ".join(f"{a:g}/{a:g}: {rms(es):.2f}°" for a, es in sorted(by_amp.items())))
+        parts.append("by zigzag " + ", ".join(f"{zigzag_label(*a)}: {rms(es):.2f}°" for a, es in sorted(by_amp.items())))
     if len(by_side) > 1:
         parts.append("by first side " + ", ".join(f"{'starboard' if s > 0 else 'port'} first: {rms(es):.2f}°"
                                                   for s, es in sorted(by_side.items(), reverse=True)))
@@ -857,7 +858,7 @@ def _narrative(vt: _VesselTrials, base: Fit, base_gaps: dict, steps: list[_Step]
     p = base.params()
     Kp, Tp = p["K"] * vt.L / vt.U, p["T"] * vt.U / vt.L
     lines = [f"Vessel {vt.vessel_id}: {len(prepared)} zigzag trial(s) "
-             f"({', '.join(sorted({f'{tr.amp_deg:g}/{tr.trigger_deg:g}' for tr in prepared}))}).",
+             f"({', '.join(zigzag_label(*a) for a in sorted({(tr.amp_deg, tr.trigger_deg) for tr in prepared}))}).",
              f"Base model: first-order Nomoto, {_fmt_KT(base)} (K' = {Kp:.2f}, T' = {Tp:.2f}); "
              f"gap: {_gap_line(base, base_gaps)}.",
              f"  The gap concentrates {_concentration(prepared, base, base_gaps)}."]

@@ -7,6 +7,8 @@ from pathlib import Path
 
 import pandas as pd
 
+from seatrial.physics.imo import zigzag_label
+
 
 def _fmt(v, nd=3):
     if v is None or (isinstance(v, float) and math.isnan(v)) or v is pd.NA:
@@ -67,8 +69,8 @@ def print_run(console, summary) -> None:
         rows = []
         for (vid, tid), g in kt.groupby(["vessel_id", "trial_id"], sort=True):
             first = g.iloc[0]
-            d = first["d"]
-            zz = f"{d:g}/{d:g} {first['first_side'] or ''}".strip() if pd.notna(d) else "-"
+            label = zigzag_label(first["d"], first["trig"])
+            zz = f"{label} {first['first_side'] or ''}".strip() if label else "-"
             imo = {True: "pass", False: "FAIL"}.get(first["imo_pass"], "-") if pd.notna(first["imo_pass"]) else "-"
             for i, r in enumerate(g.sort_values("method", key=lambda m: m.map(method_order)).itertuples()):
                 ok = r.status == "ok"

@@ -193,7 +193,7 @@ def summary_frames(con) -> dict[str, pd.DataFrame]:
         FROM vessels v LEFT JOIN trials t USING (vessel_id)
         GROUP BY ALL ORDER BY v.vessel_id""")
     out["kt"] = _df(con, """
-        SELECT k.vessel_id, k.trial_id, t.rudder_nominal_deg AS d, t.first_side, k.method,
+        SELECT k.vessel_id, k.trial_id, t.rudder_nominal_deg AS d, t.trigger_nominal_deg AS trig, t.first_side, k.method,
                k.K, k.T, k.K_prime, k.T_prime, k.delta_r, k.status,
                c.imo_pass
         FROM kt_estimates k JOIN trials t USING (vessel_id, trial_id)

@@ -60,6 +60,7 @@ import numpy as np
 
 from seatrial.atomic import atomic_write
 from seatrial.names import id_component
+from seatrial.physics.imo import zigzag_label
 from seatrial.rows import number_or_none
 
 APPLICATION_ID = "seatrial"
@@ -378,7 +379,7 @@ def imo_verdict_text(imo: Mapping[str, Any]) -> tuple[str, str]:
     the margin = limit - overshoot [deg] (negative = exceeded). Level INFO for a pass,
     WARN for a failure or a check that could not be made."""
     rud, trig = _finite(imo.get("rudder_nominal_deg")), _finite(imo.get("trigger_nominal_deg"))
-    name = f"{rud:g}/{trig:g}" if rud is not None and trig is not None else "zigzag"
+    name = zigzag_label(rud, trig) or "zigzag"
     passed = imo.get("imo_pass")
     parts = []
     for label, ov_key, lim_key in (("first", "imo_first_overshoot_deg", "imo_first_limit_deg"),
@@ -513,8 +514,12 @@ def _properties_markdown(vessel, trial_id, frame, detection, kt_rows, sims, gap,
     md += _kv_table((k, v) for k, v in vessel_items if _fmt(v) not in ("—", "", "{}")) + [""]
     if detection is not None:
         md += ["## Detection", ""]
-        md += _kv_table((k, getattr(detection, k, None)) for k in
-                        ("kind", "rudder_nominal_deg", "trigger_nominal_deg", "first_side", "psi0_deg")) + [""]
+        label = zigzag_label(getattr(detection, "rudder_nominal_deg", None),
+                             getattr(detection, "trigger_nominal_deg", None))
+        md += _kv_table([("kind", getattr(detection, "kind", None)), ("zigzag", label)]
+                        + [(k, getattr(detection, k, None)) for k in
+                           ("rudder_nominal_deg", "trigger_nominal_deg", "trigger_measured_deg", "first_side",
+                            "psi0_deg")]) + [""]
         periods = list(getattr(detection, "periods", None) or [])
         if periods:
             cols = [c for c in ("reversal", "t_execute_s", "t_trigger_s", "t_max_s", "t_extreme_s", "y_max_deg",

@@ -154,6 +154,7 @@ def process_trial(job: TrialJob) -> TrialResult:
         "n_samples": int(len(frame)), "source_format": res.source_format,
         "rudder_nominal_deg": getattr(det, "rudder_nominal_deg", None),
         "trigger_nominal_deg": getattr(det, "trigger_nominal_deg", None),
+        "trigger_measured_deg": getattr(det, "trigger_measured_deg", None),
         "first_side": _side_name(getattr(det, "first_side", None)),
         "trial_date": job.meta.date, "in_archive": True, "normalized_path": norm_rel,
         "loading": job.meta.loading, "notes": job.meta.notes,

@@ -1,7 +1,9 @@
 -- Staging view: every zigzag trial, one row per (vessel_id, trial_id), with its zigzag type and IMO verdict.
--- zigzag is the nominal type 'rudder/trigger' in whole degrees ('10/10', '20/20', ...), built here once from
--- the nominal rudder angle and heading trigger (zigzag_characteristics, else trials); every other view and
--- query takes it from here. trial_date: the sidecar date, else the UTC date of the first sample. The IMO
+-- zigzag is the nominal type 'rudder/trigger' ('10/10', '20/20', '10/5', '15/1'), built here once from the
+-- nominal rudder angle and heading trigger (zigzag_characteristics, else trials) exactly as
+-- seatrial.physics.imo.zigzag_label builds it (to 0.1 deg, whole degrees without decimals: '15/1.4');
+-- every other view and query takes it from here. trigger_measured_deg: the median heading deviation at
+-- the rudder reversals (docs/conventions.md §4). trial_date: the sidecar date, else the UTC date of the first sample. The IMO
 -- columns come from zigzag_characteristics (NULL when none were found); first_margin_deg, second_margin_deg
 -- = limit - overshoot [deg] (the room left; < 0: over the limit, as in the fleet report), imo_margin_deg the
 -- smaller of the two.
@@ -11,6 +13,7 @@ WITH nominal AS (
            coalesce(t.trial_date, CAST(timezone('UTC', t.start_time) AS DATE)) AS trial_date,
            coalesce(c.rudder_nominal_deg, t.rudder_nominal_deg)   AS rudder_nominal_deg,
            coalesce(c.trigger_nominal_deg, t.trigger_nominal_deg) AS trigger_nominal_deg,
+           coalesce(c.trigger_measured_deg, t.trigger_measured_deg) AS trigger_measured_deg,
            c.imo_first_overshoot_deg, c.imo_first_limit_deg,
            c.imo_second_overshoot_deg, c.imo_second_limit_deg,
            c.imo_first_limit_deg - c.imo_first_overshoot_deg   AS first_margin_deg,
@@ -21,10 +24,10 @@ WITH nominal AS (
     WHERE t.kind = 'zigzag'
 )
 SELECT vessel_id, trial_id, trial_date, loading,
-       CASE WHEN rudder_nominal_deg IS NOT NULL AND trigger_nominal_deg IS NOT NULL
-            THEN printf('%d/%d', CAST(round(rudder_nominal_deg) AS INTEGER),
-                        CAST(round(trigger_nominal_deg) AS INTEGER)) END AS zigzag,
-       rudder_nominal_deg, trigger_nominal_deg,
+       CASE WHEN isfinite(rudder_nominal_deg) AND isfinite(trigger_nominal_deg)
+            THEN regexp_replace(printf('%.1f', rudder_nominal_deg), '\.0$', '') || '/' ||
+                 regexp_replace(printf('%.1f', trigger_nominal_deg), '\.0$', '') END AS zigzag,
+       rudder_nominal_deg, trigger_nominal_deg, trigger_measured_deg,
        imo_first_overshoot_deg, imo_first_limit_deg, first_margin_deg,
        imo_second_overshoot_deg, imo_second_limit_deg, second_margin_deg,
        least(first_margin_deg, coalesce(second_margin_deg, first_margin_deg)) AS imo_margin_deg,
