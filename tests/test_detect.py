@@ -17,6 +17,7 @@ from helpers import KVLCC2, make_trial, marin_frame, nomoto_vessel
 
 from seatrial.detect import detect_trial
 from seatrial.physics import journee as J
+from seatrial.physics.imo import zigzag_label
 from seatrial.vessel import TrialMeta
 
 
@@ -46,6 +47,10 @@ def test_noise_free_events_and_characteristics():
     # raw overshoot: the simulator orders the rudder up to 0.01 s after the trigger (grid),
     # i.e. 0.01 s x 0.8 deg/s later than the exact ideal zigzag
     assert c["imo_first_overshoot_deg"] == pytest.approx(ez.extreme_deg[1] - 10.0, abs=0.01)
+    # measured trigger: the median deviation at the reversals of the simulated heading (ordered
+    # up to 0.01 s after the trigger: within 0.01 s x 0.8 deg/s of 10)
+    assert det.trigger_measured_deg == pytest.approx(_true_measured_trigger(zs, 1), abs=1e-3)
+    assert c["trigger_measured_deg"] == det.trigger_measured_deg
 
 
 @pytest.mark.parametrize("psi0", [-725.3, 0.0, 359.9, 1234.5])
@@ -58,12 +63,37 @@ def test_heading_anywhere_and_port_first(psi0):
 
 
 def test_nominal_20_10_inferred_and_meta_respected():
-    frame, _ = make_trial(0.08, 40.0, 0.0, rudder=20.0, trigger=10.0, delays=1.0, dt=0.2)
+    frame, zs = make_trial(0.08, 40.0, 0.0, rudder=20.0, trigger=10.0, delays=1.0, dt=0.2)
     det = detect_trial(frame, nomoto_vessel(), TrialMeta())
     assert (det.rudder_nominal_deg, det.trigger_nominal_deg) == (20.0, 10.0)
     assert det.characteristics["imo_pass"] is None  # MSC.137(76) sets no 20/10 criterion
+    # the helmsman's 1 s delay: reversals at 10 deg + r x 1 s, as the simulated heading shows
+    assert det.trigger_measured_deg == pytest.approx(_true_measured_trigger(zs, 1), abs=0.02)
+    assert det.trigger_measured_deg > 10.5
     det2 = detect_trial(frame, nomoto_vessel(), TrialMeta(rudder_deg=20, trigger_deg=10, first_side="starboard"))
     assert det2.trigger_nominal_deg == 10.0 and not any("contradicts" in w for w in det2.warnings)
+
+
+def _true_measured_trigger(zs, first_side):
+    """Median over the reversals of the simulated heading deviation at the execute, on the side
+    of the previous rudder (the forward model's own executes and heading)."""
+    te = np.asarray(zs.execute_times_s)
+    y = np.interp(te, zs.t, zs.heading_deg) - zs.psi0_deg
+    sides = first_side * (-1.0) ** np.arange(te.size)
+    return float(np.median(sides[:-1] * y[1:]))
+
+
+@pytest.mark.parametrize("rudder", [5.0, 10.0, 15.0])
+def test_small_trigger_is_a_zigzag_named_rudder_over_1(rudder):
+    """A 5/1, 10/1, 15/1 of a slow ship (K 0.05 1/s, T 80 s, helmsman delay 1 s) reverses at
+    about 1.1 deg: before, a zigzag needed 1.5 deg without a sidecar (course keeping), and a
+    15/1 was named 15/1.1 (the smallest deviation, no standard trigger below 5 deg)."""
+    frame, zs = make_trial(0.05, 80.0, 0.0, rudder=rudder, trigger=1.0, delays=1.0, dt=0.5, noise=0.05,
+                           quant=0.1, seed=2)
+    det = detect_trial(frame, nomoto_vessel(), TrialMeta())
+    assert det.kind == "zigzag"
+    assert zigzag_label(det.rudder_nominal_deg, det.trigger_nominal_deg) == f"{rudder:g}/1"
+    assert det.trigger_measured_deg == pytest.approx(_true_measured_trigger(zs, 1), abs=0.1)
 
 
 def test_fewer_periods_flagged():
@@ -191,6 +221,7 @@ def test_marin_overshoots(name):
     nominal = abs(float(name))
     assert det.kind == "zigzag"
     assert (det.rudder_nominal_deg, det.trigger_nominal_deg) == (nominal, nominal)
+    assert zigzag_label(det.rudder_nominal_deg, det.trigger_nominal_deg) == f"{nominal:g}/{nominal:g}"
     c = det.characteristics
     first, second = MARIN_OVERSHOOTS[name]
     assert c["imo_first_overshoot_deg"] == pytest.approx(first, abs=0.5)
@@ -200,8 +231,6 @@ def test_marin_overshoots(name):
 
 def test_zigzag_label_is_rudder_over_trigger():
     """MSC.137(76) §5.3.3 / ITTC 7.5-04-02-01 name a zigzag rudder/trigger: a 10/5 is not a 10/10."""
-    from seatrial.physics.imo import zigzag_label
-
     assert zigzag_label(10.0, 5.0) == "10/5"
     assert zigzag_label(20.0, 10.0) == "20/10"
     assert zigzag_label(15.0, 1.4) == "15/1.4"
