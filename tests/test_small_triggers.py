@@ -195,6 +195,15 @@ def test_view_label_is_zigzag_label(tmp_path):
     con.close()
 
 
+def test_imo_reason_names_the_zigzag_like_the_label():
+    """The verdict's reason (zigzag_characteristics.imo_reason) names the zigzag with the same
+    label (before: '15/1.45' beside the tables' '15/1.4')."""
+    from seatrial.physics.imo import imo_verdict
+
+    assert imo_verdict(20.0, 15.0, 1.45, 3.0, 4.0).reason == "no IMO overshoot criterion for a 15/1.4 zigzag"
+    assert imo_verdict(20.0, 10.0, 5.0, 3.0, 4.0).reason == "no IMO overshoot criterion for a 10/5 zigzag"
+
+
 # --------------------------------------------------------------------------- end to end
 @pytest.fixture(scope="module")
 def small_trigger_run(tmp_path_factory):

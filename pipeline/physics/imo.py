@@ -65,7 +65,7 @@ def imo_verdict(l_over_v_s: float, rudder_deg: float, trigger_deg: float,
     first, second = overshoot_limits(l_over_v_s, rudder_deg, trigger_deg)
     if first is None:
         return ImoVerdict(None, None, None,
-                          f"no IMO overshoot criterion for a {rudder_deg:g}/{trigger_deg:g} zigzag")
+                          f"no IMO overshoot criterion for a {zigzag_label(rudder_deg, trigger_deg)} zigzag")
     checks = [(first_overshoot_deg, first, "first")]
     if second is not None:
         checks.append((second_overshoot_deg, second, "second"))
