@@ -147,11 +147,11 @@ RAMP_FIT_FRACTIONS = (0.15, 0.85)
 #: execute it holds its plateau, i.e. stays within max(PLATEAU_TOL[0] [deg], PLATEAU_TOL[1] x
 #: the plateau amplitude) of the plateau level, for at least MIN_PLATEAU_FRACTION of the samples,
 #: and the plateau amplitudes |level - centre| spread by at most MAX_LEVEL_SPREAD of their median.
-#: Measured (seatrial.sim.simulate, 2 and 10 Hz, rudder noise 0.05 deg, quantisation 0.1 deg):
-#: 198 zigzags 5/1 ... 35/5 of fleet vessels hold >= 99.6 % with a spread <= 0.22; 120 course-
-#: keeping records of simulate_fleet (seeds 0-9, PD autopilot, wave yaw, disturbances) hold
-#: <= 43 % with a spread >= 0.76; the MARIN KVLCC2 runs 100 % and <= 0.08.
-PLATEAU_TOL = (0.5, 0.1)
+#: Measured on seatrial.sim.simulate records (1, 2, 10 Hz): 1782 zigzags 5/1 ... 35/5 of fleet
+#: vessels, rudder noise 0.05 deg / 0.1 deg resolution or 0.3 deg / 1 deg, hold >= 99.2 % with a
+#: spread <= 0.29; 200 course-keeping records (simulate_fleet seeds 0-9 and PD autopilots with
+#: 1 deg rudder resolution) hold <= 58 % with a spread >= 0.64; the MARIN KVLCC2 runs 100 %, <= 0.08.
+PLATEAU_TOL = (1.0, 0.1)
 MIN_PLATEAU_FRACTION = 0.8
 MAX_LEVEL_SPREAD = 0.5
 

@@ -122,7 +122,7 @@ def course_keeping_records(tmp_path_factory):
 def test_course_keeping_stays_course_keeping(course_keeping_records):
     """Detected from the data alone (no sidecar kind): 0 of the 36 records is a zigzag (before
     the change also 0: issue #12's last note, 0 of 33), and no autopilot rudder is bang-bang
-    (detect.MIN_PLATEAU_FRACTION; measured <= 43 % on plateaus, zigzags >= 99 %)."""
+    (detect.MIN_PLATEAU_FRACTION; measured <= 58 % on plateaus, zigzags >= 99 %)."""
     assert len(course_keeping_records) == 36
     wrong = [name for name, v, fr in course_keeping_records
              if detect.detect_trial(fr, v, TrialMeta()).kind != "course_keeping"]
@@ -144,6 +144,25 @@ def test_zigzag_rudders_are_bang_bang():
         t, d = fr["t"].to_numpy(float), fr["rudder_deg"].to_numpy(float)
         frac, spread = detect._rudder_structure(t, d, detect._find_ramps(t, d))
         assert frac >= 0.99 and spread <= detect.MAX_LEVEL_SPREAD
+
+
+# (rng seed, L [m], U [m/s], K', T', first side): two vessels of seatrial.sim.simulate.simulate_fleet
+# (_fleet_vessel of seeds [1, 5] and [2, 1]: a ro-ro and a cargo ship) whose 5/1 with a 1 deg
+# rudder resolution had one plateau read as 6 deg instead of 5 (quantised noise)
+COARSE = [((1, 5, 5, 1, 1), 211.8, 10.937, 1.853, 2.098, 1), ((2, 1, 5, 1, 1), 184.0, 7.7527, 2.076, 1.669, -1)]
+
+
+@pytest.mark.parametrize("seed,L,U,kp,tp,side", COARSE)
+def test_small_triggers_with_a_coarse_rudder_indicator(seed, L, U, kp, tp, side):
+    """A rudder indicator of 1 deg resolution and 0.3 deg noise, 1 Hz, gyro noise 0.1 deg: the 5/1
+    stays a zigzag. Its plateaus read 5 deg, one 6 deg; a plateau tolerance of 0.5 deg counted
+    that plateau's samples (all at 5) off it (79-80 % held: course keeping); 1 deg keeps 99 %."""
+    rec = sim.simulate_zigzag_record(LinearNomoto(kp * U / L, tp * L / U), 5, 1, first_side=side, rate_hz=1.0,
+                                     rng=np.random.default_rng(list(seed)),
+                                     n_executes=9, speed_mps=U, heading_noise_deg=0.1, rudder_noise_deg=0.3,
+                                     rudder_quant_deg=1.0)
+    det = detect.detect_trial(record_frame(rec), None, TrialMeta())
+    assert (det.kind, det.rudder_nominal_deg, det.trigger_nominal_deg) == ("zigzag", 5, 1)
 
 
 @pytest.mark.parametrize("rud,trig,sidecar,flagged", [
