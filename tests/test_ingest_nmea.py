@@ -202,3 +202,30 @@ def test_parse_decimal_random_texts_equal_python_float():
                   and len(t.lstrip("+-").replace(".", "")) <= 15)
             want = float(t) if ok else math.nan
             assert same_value(g, want), (t, g, want)
+
+
+def test_parse_decimal_long_texts_equal_python_float():
+    """Issue #14: the two-word decoder (9 to 16 characters after the sign: TAG times in s or ms,
+    positions) and the byte matrix beyond, against float() (the reference); texts of up to
+    20 characters with digits, dots, signs and junk, and the TAG time shapes."""
+    rng = np.random.default_rng(14)
+    alphabet = list("0123456789") * 6 + list(".-+ eE*")
+    texts = ["".join(rng.choice(alphabet, rng.integers(7, 21))) for _ in range(6000)]
+    texts += [f"{v:.{rng.integers(0, 8)}f}" for v in rng.uniform(-1e9, 1e9, 3000)]
+    texts += [str(int(v)) for v in rng.uniform(1.7e12, 1.8e12, 500)]  # unix ms
+    texts += [f"{v:.3f}" for v in rng.uniform(1.7e9, 1.8e9, 500)]  # unix s
+    texts += ["1234567890123456", "123456789012345", "-123456789012345", "+1234567.89012345",
+              "12345678.9012345", "1.23456789012345", "123456789.", ".123456789", "1234567890123.4.5"]
+    data = ",".join(texts).encode()
+    buf = np.frombuffer(data, np.uint8)
+    lens = np.array([len(t) for t in texts])
+    a = np.concatenate(([0], np.cumsum(lens + 1)[:-1]))
+    got = parse_decimal(buf, a, a + lens)
+    n_valid = 0
+    for t, g in zip(texts, got):
+        body = t[1:] if t[:1] in "+-" else t
+        ok = (body.replace(".", "", 1).isdigit() and len(body.replace(".", "", 1)) <= 15)
+        want = float(t) if ok else math.nan
+        n_valid += ok
+        assert same_value(g, want), (t, g, want)
+    assert n_valid > 4000  # most of the texts are numbers: the decoder is exercised, not only the NaNs

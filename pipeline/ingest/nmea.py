@@ -57,6 +57,49 @@ _FIELDS = {"HDT": ((1,), ()), "THS": ((1,), (2,)), "ROT": ((1,), (2,)), "RSA": (
            "GGA": ((2, 4, 6), (3, 5)), "ZDA": ((1, 2, 3, 4), ())}
 
 
+_TYPE_INDEX = {s: k for k, s in enumerate(SENTENCES)}
+# the column of each field in the per-line arrays of _Lines (numbers and letters apart)
+_NUM_SLOT = {(s, j): k for s, (nums, _) in _FIELDS.items() for k, j in enumerate(nums)}
+_LET_SLOT = {(s, j): k for s, (_, lets) in _FIELDS.items() for k, j in enumerate(lets)}
+_NUM_SLOTS = max(len(nums) for nums, _ in _FIELDS.values())
+_LET_SLOTS = max(len(lets) for _, lets in _FIELDS.values())
+
+
+@dataclass
+class _Lines:
+    """Per-line results of a parser path, one entry per non-empty line.
+
+    ``checksum_ok``: sentence (and TAG block) checksums valid (``~checksum_ok`` are the bad
+    lines); ``tcode``: index in SENTENCES of a valid line of a used type, else -1;
+    ``tag_row``/``iso_row``: a valid line stamped by a TAG block / an ISO prefix;
+    ``line_time`` [s since 1970]: that stamp (NaN when none or invalid); ``num``/``let``: the
+    numeric fields [as logged] and first letters (byte, 0 when empty) of the used fields,
+    in the columns _NUM_SLOT / _LET_SLOT.
+    """
+
+    nlines: int
+    unterminated_last: bool
+    checksum_ok: np.ndarray
+    tcode: np.ndarray
+    tag_row: np.ndarray
+    iso_row: np.ndarray
+    line_time: np.ndarray
+    num: np.ndarray
+    let: np.ndarray
+
+    @classmethod
+    def empty(cls, nlines: int, unterminated_last: bool) -> _Lines:
+        return cls(nlines, unterminated_last, np.zeros(nlines, dtype=bool),
+                   np.full(nlines, -1, dtype=np.int8), np.zeros(nlines, dtype=bool),
+                   np.zeros(nlines, dtype=bool), np.full(nlines, np.nan),
+                   np.full((nlines, _NUM_SLOTS), np.nan), np.zeros((nlines, _LET_SLOTS), dtype=np.uint8))
+
+    def put(self, idx: np.ndarray, other: _Lines) -> None:
+        """Set the lines ``idx`` from ``other`` (its lines in order)."""
+        for name in ("checksum_ok", "tcode", "tag_row", "iso_row", "line_time", "num", "let"):
+            getattr(self, name)[idx] = getattr(other, name)
+
+
 @dataclass
 class NmeaParse:
     """Result of :func:`parse_nmea`.
@@ -174,71 +217,85 @@ def _eight_digits(words: np.ndarray) -> np.ndarray:
     return (words & np.uint64(0xFFFFFFFF)).astype(np.int64)
 
 
+_KEEP = np.array([~((1 << (8 * (8 - c))) - 1) & 0xFFFFFFFFFFFFFFFF for c in range(9)], dtype=np.uint64)
+_KEEP[0] = 0  # the c highest bytes of a word (the last c characters of a text ending at the word's end)
+_LEFT = np.array([(1 << (8 * c)) - 1 for c in range(8)] + [0], dtype=np.uint64)  # bytes left of column c
+_NFRAC = np.array([7 - c for c in range(8)] + [0], dtype=np.int64)  # digits right of column c
+_DOT = np.array([1] * 8 + [0], dtype=np.int64)  # a dot at column c (8: no dot)
+
+
+def _word_digits(v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(valid, digit value, dot column 0..7 or 8) of words whose bytes are ``text ^ '0'``.
+
+    Valid: every byte a digit (0..9) but at most one dot (0x1E). The value is that of
+    the digits with the dot taken out (the bytes left of the dot move one byte up: a
+    leading zero), by :func:`_eight_digits`.
+    """
+    nondig = (((v & _B7F) + _B76) | v) & _B80  # 0x80 in the bytes >= 10
+    dot = _zero_bytes(v ^ _B1E)
+    valid = (nondig == dot) & ((dot & (dot - np.uint64(1))) == 0)
+    col = np.bitwise_count((dot - np.uint64(1)) & ~dot) >> 3  # 8 when there is no dot
+    digits = v ^ ((dot >> np.uint64(7)) * np.uint64(0x1E))  # the dot byte to 0
+    left = _LEFT[col]
+    return valid, _eight_digits(((digits & left) << np.uint64(8)) | (digits & ~left)), col
+
+
 def parse_decimal(buf: np.ndarray, a: np.ndarray, b: np.ndarray, max_width: int = 17) -> np.ndarray:
     """Decode the decimal numbers ``buf[a:b]`` (vectorised), NaN when empty or not a number.
 
     Accepts an optional sign, up to 15 digits and at most one dot (the NMEA
-    number syntax); the value equals ``float(text)`` bit for bit. Numbers of
-    up to 8 characters (headings, rates, rudder angles, speeds: nearly every
-    NMEA field) are decoded a 64-bit word at a time (SWAR): each number is
-    one unaligned little-endian read ending at ``b``, with '0' put before it;
-    ``x ^ '0'`` turns digit bytes into 0..9, byte masks flag the other bytes,
-    the dot and the sign; the digits left of the dot move one byte up (the
-    dot's column taken out) and :func:`_eight_digits` gives the integer
-    mantissa, divided by a power of ten. Longer numbers take
-    :func:`_parse_decimal_matrix`.
+    number syntax); the value equals ``float(text)`` bit for bit. Numbers of up
+    to 16 characters after the sign (headings, rates, rudder angles, speeds,
+    positions, TAG times: every NMEA field) are decoded 64 bits at a time
+    (SWAR): a leading sign moves the start by one; each number is one or two
+    unaligned little-endian reads ending at ``b``; ``x ^ '0'`` turns digit
+    bytes into 0..9 (the bytes before the number masked to 0, a leading zero);
+    byte masks flag the other bytes and the dot (:func:`_word_digits`); the
+    digits left of the dot move one byte up (the dot's column taken out) and
+    :func:`_eight_digits` gives the integer mantissa, divided by a power of ten
+    (exact below 2**53, so correctly rounded as ``float(text)``). Longer numbers
+    take :func:`_parse_decimal_matrix`.
     """
     a = np.asarray(a, dtype=np.int64)
     b = np.asarray(b, dtype=np.int64)
     n = a.size
     if n == 0:
         return np.full(0, np.nan)
-    length = b - a
     src = np.ascontiguousarray(buf, dtype=np.uint8)
-    if src.size < 16:
-        return _parse_decimal_matrix(src, a, b, max_width)
-    empty = length <= 0
-    if empty.mean() > 0.1:  # many empty fields (e.g. an unused RSA port sensor): NaN without decoding
-        out = np.full(n, np.nan)
-        out[~empty] = parse_decimal(src, a[~empty], b[~empty], max_width)
-        return out
-    long = length > 8
-    if long.any():  # the longer numbers by the byte matrix, the others by words
-        out = np.empty(n)
+    if src.size < 16 or int(b.min()) < 16:  # numbers near the buffer start: a copy with zeros in front
+        src = np.concatenate((np.zeros(16, dtype=np.uint8), src, np.zeros(8, dtype=np.uint8)))
+        a, b = a + 16, b + 16
+    first = src[np.clip(a, 0, src.size - 1)]
+    signed = ((first == 45) | (first == 43)) & (b > a)
+    a1 = a + signed
+    length = b - a1
+    out = np.full(n, np.nan)
+    long = length > 16
+    if long.any():
         out[long] = _parse_decimal_matrix(src, a[long], b[long], max_width)
-        if not long.all():
-            out[~long] = parse_decimal(src, a[~long], b[~long], max_width)
-        return out
-    if n > _CHUNK:  # blocks whose temporaries stay in the CPU cache
-        return np.concatenate([parse_decimal(src, a[i:i + _CHUNK], b[i:i + _CHUNK], max_width)
-                               for i in range(0, n, _CHUNK)])
-    start = b - 8
-    if int(start.min()) < 0:  # numbers near the buffer start: read from a copy with zeros in front
-        src = np.concatenate((np.zeros(8, dtype=np.uint8), src))
-        start = start + 8
-    lead = np.maximum(8 - length, 0)  # first column of each number
-    w = _words_at(src, start)
-    outside = _LOW[lead]
-    v = ((w & ~outside) | (_B30 & outside)) ^ _B30  # digits 0..9, '.' 0x1E, '-' 0x1D, '+' 0x1B
-    nondig = (((v & _B7F) + _B76) | v) & _B80  # 0x80 in the bytes >= 10
-    dot = _zero_bytes(v ^ _B1E)
-    minus = _zero_bytes(v ^ _B1D)
-    sign = minus | _zero_bytes(v ^ _B1B)
-    nnd = np.bitwise_count(nondig)
-    ndots = np.bitwise_count(dot)
-    nsign = np.bitwise_count(sign)
-    dotcol = np.where(dot != 0, _byte_col(dot), -1)
-    digits = v & ~((nondig >> np.uint64(7)) * np.uint64(0xFF))
-    left = _LOW[np.maximum(dotcol, 0)]  # the bytes left of the dot move one byte up
-    mant = _eight_digits(((digits & left) << np.uint64(8)) | (digits & ~left))
-    nfrac = np.where(dotcol >= 0, 7 - dotcol, 0)
-    ndig = length - ndots - nsign
-    ok = ((length > 0) & (nnd == ndots + nsign) & (ndots <= 1) & (ndig >= 1)
-          & ((nsign == 0) | ((nsign == 1) & (_byte_col(sign) == lead))))
-    val = mant.astype(np.float64) / _POW10_F[nfrac]
-    val = np.where(minus != 0, -val, val)
-    val[~ok] = np.nan
-    return val
+    short = length <= 8
+    for rows, wide in ((np.flatnonzero(short & (length > 0)), False),
+                       (np.flatnonzero(~short & ~long), True)):
+        if not rows.size:
+            continue
+        for k in range(0, rows.size, _CHUNK):  # blocks whose temporaries stay in the CPU cache
+            r = rows[k:k + _CHUNK]
+            ln, bb = length[r], b[r]
+            lo = (_words_at(src, bb - 8) ^ _B30) & _KEEP[np.minimum(ln, 8)]
+            ok, mant, col = _word_digits(lo)
+            nfrac = _NFRAC[col]
+            if wide:
+                hi = (_words_at(src, bb - 16) ^ _B30) & _KEEP[ln - 8]
+                ok_hi, mant_hi, col_hi = _word_digits(hi)
+                ok &= ok_hi & ((col == 8) | (col_hi == 8))
+                mant = mant_hi * 10 ** (8 - _DOT[col]) + mant
+                nfrac = nfrac + np.where(col_hi < 8, _NFRAC[col_hi] + 8 - _DOT[col], 0)
+                ok &= ln - _DOT[col] - _DOT[col_hi] <= 15
+            ok &= ln > _DOT[col]  # a digit at least
+            val = mant.astype(np.float64) / _POW10_F[nfrac]
+            val[~ok] = np.nan
+            out[r] = val
+    return np.where(first == 45, -out, out)
 
 
 def _parse_decimal_matrix(buf: np.ndarray, a: np.ndarray, b: np.ndarray, max_width: int = 17) -> np.ndarray:
@@ -443,6 +500,166 @@ def parse_nmea(data: bytes) -> NmeaParse:
     Returns an :class:`NmeaParse` with per-sentence arrays and line counts; the
     ``time_s`` of every sentence is set from TAG blocks, ISO prefixes or the
     RMC/ZDA fixes (``time_source`` says which; None when there is none).
+
+    Lines of the common shapes (:func:`_template_lines`) take the template path;
+    the other lines (a TAG block with more than ``c:``, an ``!`` sentence, a stray
+    ``$`` or ``*``, a tab, a cut line) are parsed by :func:`_general_lines` on a
+    buffer of those lines alone. Both give the same per-line arrays (tests/test_ingest_nmea.py
+    checks the two on every test input).
+    """
+    raw = np.frombuffer(data, dtype=np.uint8)
+    fast = _template_lines(raw) if raw.size else None
+    if fast is None:
+        return _finish(_general_lines(data))
+    lines, odd, starts, ends = fast
+    if odd.size:
+        if odd.size > lines.nlines // 2:  # mostly other shapes: the general path on the whole file
+            return _finish(_general_lines(data))
+        last_open = lines.unterminated_last and odd[-1] == lines.nlines - 1
+        sub = b"\n".join([data[a:b] for a, b in zip(starts[odd].tolist(), ends[odd].tolist())])
+        rest = _general_lines(sub if last_open else sub + b"\n")
+        lines.put(odd, rest)
+    return _finish(lines)
+
+
+_T_SHAPE = np.array([_BSLASH, _STAR, _BSLASH, _DOLLAR, _STAR], dtype=np.uint8)
+
+
+def _template_lines(raw: np.ndarray) -> tuple[_Lines, np.ndarray, np.ndarray, np.ndarray] | None:
+    """The per-line arrays of the lines of the two common shapes, and the indices of the others.
+
+    Shapes: ``\\\\c:<time>*hh\\\\$<address>,<fields>*hh`` (a TAG block with only the time) and
+    ``[<ISO time> ]$<address>,<fields>*hh`` (ISO-stamped or bare). One pass finds every
+    delimiter byte (CR, LF, ``,`` ``*`` ``\\\\`` ``$`` ``!``, other control bytes); the
+    delimiters other than commas, in order, spell each line's shape, so a line is of a
+    common shape when its few non-comma delimiters are exactly those of the shape
+    (compared at fixed offsets, no search); its fields are then the commas between its
+    ``$`` and ``*``. Returns (lines, odd line indices, line starts, line ends) or None when
+    the file has no line of these shapes.
+    """
+    n = raw.size
+    buf = np.zeros(n + 32, dtype=np.uint8)
+    buf[:n] = raw
+    sp = raw <= _CR
+    for c in (_COMMA, _STAR, _BSLASH, _DOLLAR, _BANG):
+        sp |= raw == c
+    pos = np.flatnonzero(sp)
+    ch = raw[pos]
+    nonc = np.flatnonzero(ch != _COMMA)  # delimiter index of the non-comma delimiters
+    nch = ch[nonc]
+    npos = pos[nonc]
+    term = np.flatnonzero((nch == _NL) | (nch == _CR))
+    tpos = npos[term]
+    starts = np.concatenate(([0], tpos + 1))
+    ends = np.concatenate((tpos, [n]))
+    first = np.concatenate(([0], term + 1))  # first non-comma delimiter at or after the start
+    last = np.concatenate((term, [nonc.size]))  # the terminator's index (or past the end)
+    keep = ends > starts
+    starts, ends, first, last = starts[keep], ends[keep], first[keep], last[keep]
+    nlines = starts.size
+    if nlines == 0:
+        return None
+    unterminated_last = bool(raw[-1] != _NL and raw[-1] != _CR)
+    pad = 8
+    nch_p = np.concatenate((nch, np.zeros(pad, dtype=np.uint8)))
+    npos_p = np.concatenate((npos, np.full(pad, -10, dtype=np.int64)))
+    nonc_p = np.concatenate((nonc, np.full(pad, -10, dtype=np.int64)))
+    span = last - first  # non-comma delimiters in the line
+    # TAG shape: "\" "*" "\" "$" "*" and nothing else; "c:" right after the "\"; no comma in the block
+    q = np.flatnonzero(span == 5)
+    fq = first[q]
+    t_ok = ((npos_p[fq] == starts[q]) & (npos_p[fq + 2] == npos_p[fq + 1] + 3)
+            & (npos_p[fq + 3] == npos_p[fq + 2] + 1) & (npos_p[fq + 4] == ends[q] - 3)
+            & (nonc_p[fq + 1] == nonc_p[fq] + 1)
+            & (buf[starts[q] + 1] == ord("c")) & (buf[starts[q] + 2] == ord(":")))
+    for k in range(5):
+        t_ok &= nch_p[fq + k] == _T_SHAPE[k]
+    tag = q[t_ok]
+    # ISO / bare shape: "$" "*" and nothing else
+    q = np.flatnonzero(span == 2)
+    fq = first[q]
+    s_ok = (nch_p[fq] == _DOLLAR) & (nch_p[fq + 1] == _STAR) & (npos_p[fq + 1] == ends[q] - 3)
+    plain = q[s_ok]
+    rows = np.concatenate((tag, plain))
+    if rows.size == 0:
+        return None
+    dk = np.concatenate((first[tag] + 3, first[plain]))  # the "$" (non-comma delimiter index)
+    sidx = npos[dk]
+    star = npos[dk + 1]
+    dsp = nonc[dk]  # the "$" and the "*" in the index of all delimiters
+    nfields = nonc[dk + 1] - dsp - 1
+    pos_p = np.concatenate((pos, np.full(pad, -10, dtype=np.int64)))
+    px = _PrefixXor(buf, n)
+    cs = _hex2(buf, star + 1)
+    chk = (cs >= 0) & ((px.at(star) ^ px.at(sidx + 1)) == cs)
+    nt = tag.size
+    tstar = npos[first[tag] + 1]
+    tstart = starts[tag] + 1
+    tcs = _hex2(buf, tstar + 1)
+    chk[:nt] &= (tcs >= 0) & ((px.at(tstar) ^ px.at(tstart)) == tcs)
+    # the address: 5 characters, then a comma (or the "*")
+    addr = np.where(nfields > 0, pos_p[dsp + 1] == sidx + 6, star == sidx + 6)
+    valid = chk & addr
+    w = _words_at(buf, sidx)  # "$" t t s s s "," ...: the 3 type letters are bytes 3..5
+    code = (((w >> np.uint64(24)) & np.uint64(0xFF)) << np.uint64(16)
+            | ((w >> np.uint64(32)) & np.uint64(0xFF)) << np.uint64(8)
+            | ((w >> np.uint64(40)) & np.uint64(0xFF))).astype(np.int64)
+    out = _Lines.empty(nlines, unterminated_last)
+    out.checksum_ok[rows] = chk
+    # time stamps: TAG "c:<value>" (unix s, or ms above 1e11), ISO before the "$"
+    tv = valid[:nt]
+    val = parse_decimal(buf, np.where(tv, tstart + 2, 0), np.where(tv, tstar, 0))
+    val = np.where(val > 1e11, val / 1000.0, val)
+    out.line_time[tag[tv]] = val[tv]
+    out.tag_row[tag[tv]] = True
+    iso = valid[nt:] & (sidx[nt:] > starts[plain])
+    iso_rows = plain[iso]
+    if iso_rows.size:
+        a = starts[iso_rows]
+        b = sidx[nt:][iso]
+        for _ in range(4):  # the blanks between the stamp and the sentence
+            blank = (_byte_at(buf, b - 1) == 32) | (_byte_at(buf, b - 1) == 9)
+            b = b - (blank & (b > a))
+        out.line_time[iso_rows] = _iso_seconds(buf, a, b)
+        out.iso_row[iso_rows] = True
+    # the used fields of the used sentence types, all numbers in one decode
+    num_a, num_b, num_r, num_s, let_a, let_b, let_r, let_s = ([] for _ in range(8))
+    for name, (nums, lets) in _FIELDS.items():
+        sel = np.flatnonzero(valid & (code == _CODES[name]))
+        if not sel.size:
+            continue
+        out.tcode[rows[sel]] = _TYPE_INDEX[name]
+        nf, d0, st = nfields[sel], dsp[sel], star[sel]
+        for j, is_num in [(j, True) for j in nums] + [(j, False) for j in lets]:
+            present = nf >= j
+            a = np.where(present, pos_p[d0 + j] + 1, 0)
+            b = np.where(present, np.where(nf > j, pos_p[d0 + j + 1], st), 0)
+            if is_num:
+                num_a.append(a), num_b.append(b), num_r.append(rows[sel])
+                num_s.append(np.full(sel.size, _NUM_SLOT[(name, j)]))
+            else:
+                let_a.append(a), let_b.append(b), let_r.append(rows[sel])
+                let_s.append(np.full(sel.size, _LET_SLOT[(name, j)]))
+    if num_a:
+        out.num[np.concatenate(num_r), np.concatenate(num_s)] = parse_decimal(
+            buf, np.concatenate(num_a), np.concatenate(num_b))
+    if let_a:
+        a, b = np.concatenate(let_a), np.concatenate(let_b)
+        out.let[np.concatenate(let_r), np.concatenate(let_s)] = np.where(b > a, buf[a], 0)
+    is_odd = np.ones(nlines, dtype=bool)
+    is_odd[rows] = False
+    return out, np.flatnonzero(is_odd), starts, ends
+
+
+# ----------------------------------------------------------------------------- the general path
+
+# ----------------------------------------------------------------------------- the parser
+
+def _general_lines(data: bytes) -> _Lines:
+    """The per-line arrays of any NMEA text (the general path: every line shape).
+
+    ``$``/``!``, ``*``, ``,`` and ``\\`` of every line are found by ``np.searchsorted``
+    over their positions in the whole file; lines are independent of each other.
     """
     raw = np.frombuffer(data, dtype=np.uint8)
     n = raw.size
@@ -486,9 +703,6 @@ def parse_nmea(data: bytes) -> NmeaParse:
     tag_ok &= (_hex2(buf, tag_star + 1) == tag_calc)
     ok &= ~tagged | tag_ok
 
-    bad = ~ok
-    truncated_last = bool(unterminated_last and nlines and bad[-1])
-    lines_bad = int(bad.sum()) - int(truncated_last)
 
     # -- sentence type (3 letters after a 2-letter talker), and its first comma
     code = np.zeros(nlines, dtype=np.int64)
@@ -553,20 +767,45 @@ def parse_nmea(data: bytes) -> NmeaParse:
     values[is_num] = parse_decimal(buf, fa[is_num], fb[is_num])
     letters = np.where(fb > fa, _byte_at(buf, fa), 0)
     offsets = np.concatenate(([0], np.cumsum(sizes)))
-    decoded = {(name, j): (values[o0:o1], letters[o0:o1])
-               for (name, j, _), o0, o1 in zip(keys, offsets[:-1], offsets[1:])}
+
+    out = _Lines.empty(nlines, unterminated_last)
+    out.checksum_ok = checksum_ok
+    out.tag_row[tag_rows] = True
+    out.iso_row[iso_rows] = True
+    out.line_time = line_time
+    for (name, j, isn), o0, o1 in zip(keys, offsets[:-1], offsets[1:]):
+        rows = type_rows[name]
+        out.tcode[rows] = _TYPE_INDEX[name]
+        if isn:
+            out.num[rows, _NUM_SLOT[(name, j)]] = values[o0:o1]
+        else:
+            out.let[rows, _LET_SLOT[(name, j)]] = letters[o0:o1]
+    return out
+
+
+def _finish(lines: _Lines) -> NmeaParse:
+    """The :class:`NmeaParse` of the per-line arrays (both paths end here)."""
+    nlines = lines.nlines
+    bad = ~lines.checksum_ok
+    truncated_last = bool(lines.unterminated_last and nlines and bad[-1])
+    lines_bad = int(bad.sum()) - int(truncated_last)
+    line_time = lines.line_time
+    tag_rows = np.flatnonzero(lines.tag_row)
+    iso_rows = np.flatnonzero(lines.iso_row)
+    ok = lines.tcode >= 0
+    order = np.argsort(lines.tcode, kind="stable")
+    bounds = np.searchsorted(lines.tcode[order], np.arange(-1, len(SENTENCES) + 1))
+    type_rows = {name: order[bounds[k + 1]:bounds[k + 2]] for k, name in enumerate(SENTENCES)}
 
     sentences: dict[str, dict[str, np.ndarray]] = {}
-    known = np.zeros(nlines, dtype=bool)
     for name in _CODES:
         rows = type_rows[name]
-        known[rows] = True
 
-        def num(j, name=name):
-            return decoded[(name, j)][0]
+        def num(j, name=name, rows=rows):
+            return lines.num[rows, _NUM_SLOT[(name, j)]]
 
-        def letter(j, name=name):
-            return decoded[(name, j)][1]
+        def letter(j, name=name, rows=rows):
+            return lines.let[rows, _LET_SLOT[(name, j)]]
 
         d: dict[str, np.ndarray] = {"line": rows, "time_s": line_time[rows]}
         if name in ("HDT", "THS"):
@@ -622,7 +861,7 @@ def parse_nmea(data: bytes) -> NmeaParse:
             d["fix_s"] = np.where(date_ok, days * 86400.0 + tod, np.nan)
         sentences[name] = d
 
-    lines_other = int((checksum_ok & ~known).sum())
+    lines_other = int((lines.checksum_ok & ~ok).sum())
     result = NmeaParse(lines_total=nlines, lines_bad=lines_bad, lines_other=lines_other,
                        truncated_last=truncated_last, time_source=None, sentences=sentences)
     n_tag = int(np.isfinite(line_time[tag_rows]).sum()) if tag_rows.size else 0
