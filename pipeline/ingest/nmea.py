@@ -501,14 +501,14 @@ def parse_nmea(data: bytes) -> NmeaParse:
     ``time_s`` of every sentence is set from TAG blocks, ISO prefixes or the
     RMC/ZDA fixes (``time_source`` says which; None when there is none).
 
-    Lines of the common shapes (:func:`_template_lines`) take the template path;
+    Lines of the common shapes (:func:`_common_lines`) take the direct path;
     the other lines (a TAG block with more than ``c:``, an ``!`` sentence, a stray
     ``$`` or ``*``, a tab, a cut line) are parsed by :func:`_general_lines` on a
     buffer of those lines alone. Both give the same per-line arrays (tests/test_ingest_nmea.py
     checks the two on every test input).
     """
     raw = np.frombuffer(data, dtype=np.uint8)
-    fast = _template_lines(raw) if raw.size else None
+    fast = _common_lines(data) if raw.size else None
     if fast is None:
         return _finish(_general_lines(data))
     lines, odd, starts, ends = fast
@@ -522,123 +522,109 @@ def parse_nmea(data: bytes) -> NmeaParse:
     return _finish(lines)
 
 
-_T_SHAPE = np.array([_BSLASH, _STAR, _BSLASH, _DOLLAR, _STAR], dtype=np.uint8)
+def _common_lines(data: bytes) -> tuple[_Lines, np.ndarray, np.ndarray, np.ndarray] | None:
+    """The per-line arrays of the lines of the common shapes, and the indices of the others.
 
-
-def _template_lines(raw: np.ndarray) -> tuple[_Lines, np.ndarray, np.ndarray, np.ndarray] | None:
-    """The per-line arrays of the lines of the two common shapes, and the indices of the others.
-
-    Shapes: ``\\\\c:<time>*hh\\\\$<address>,<fields>*hh`` (a TAG block with only the time) and
-    ``[<ISO time> ]$<address>,<fields>*hh`` (ISO-stamped or bare). One pass finds every
-    delimiter byte (CR, LF, ``,`` ``*`` ``\\\\`` ``$`` ``!``, other control bytes); the
-    delimiters other than commas, in order, spell each line's shape, so a line is of a
-    common shape when its few non-comma delimiters are exactly those of the shape
-    (compared at fixed offsets, no search); its fields are then the commas between its
-    ``$`` and ``*``. Returns (lines, odd line indices, line starts, line ends) or None when
-    the file has no line of these shapes.
+    A line of a common shape has one ``$`` (or ``!``) and, when it starts with a TAG
+    block, the block is ``\\\\c:<number>*hh\\\\`` right before the ``$``
+    (``[<ISO time> ]$...`` and bare ``$...`` lines have no other condition). The
+    ``$``, the ``*`` (3 bytes before the end), the TAG block's ``*`` and ``\\\\`` are then
+    at known offsets, so no search is needed: the line ends (CR, LF), the ``$`` and the
+    commas are each found by one pass over the file. Every other line (no or two ``$``,
+    a TAG block with more fields, a TAG time that is no number) is left to
+    :func:`_general_lines`. Returns (lines, odd line indices, line starts, line ends),
+    or None when no line is of a common shape.
     """
-    n = raw.size
-    buf = np.zeros(n + 32, dtype=np.uint8)
-    buf[:n] = raw
-    sp = raw <= _CR
-    for c in (_COMMA, _STAR, _BSLASH, _DOLLAR, _BANG):
-        sp |= raw == c
-    pos = np.flatnonzero(sp)
-    ch = raw[pos]
-    nonc = np.flatnonzero(ch != _COMMA)  # delimiter index of the non-comma delimiters
-    nch = ch[nonc]
-    npos = pos[nonc]
-    term = np.flatnonzero((nch == _NL) | (nch == _CR))
-    tpos = npos[term]
-    starts = np.concatenate(([0], tpos + 1))
-    ends = np.concatenate((tpos, [n]))
-    first = np.concatenate(([0], term + 1))  # first non-comma delimiter at or after the start
-    last = np.concatenate((term, [nonc.size]))  # the terminator's index (or past the end)
+    n = len(data)
+    buf = np.frombuffer(data + bytes(32), dtype=np.uint8)  # zeros after the end for the word reads
+    raw = buf[:n]
+    nl = np.flatnonzero(raw <= _CR)
+    nl = nl[(raw[nl] == _NL) | (raw[nl] == _CR)]
+    starts = np.concatenate(([0], nl + 1))
+    ends = np.concatenate((nl, [n]))
     keep = ends > starts
-    starts, ends, first, last = starts[keep], ends[keep], first[keep], last[keep]
+    starts, ends = starts[keep], ends[keep]
     nlines = starts.size
     if nlines == 0:
         return None
-    unterminated_last = bool(raw[-1] != _NL and raw[-1] != _CR)
-    pad = 8
-    nch_p = np.concatenate((nch, np.zeros(pad, dtype=np.uint8)))
-    npos_p = np.concatenate((npos, np.full(pad, -10, dtype=np.int64)))
-    nonc_p = np.concatenate((nonc, np.full(pad, -10, dtype=np.int64)))
-    span = last - first  # non-comma delimiters in the line
-    # TAG shape: "\" "*" "\" "$" "*" and nothing else; "c:" right after the "\"; no comma in the block
-    q = np.flatnonzero(span == 5)
-    fq = first[q]
-    t_ok = ((npos_p[fq] == starts[q]) & (npos_p[fq + 2] == npos_p[fq + 1] + 3)
-            & (npos_p[fq + 3] == npos_p[fq + 2] + 1) & (npos_p[fq + 4] == ends[q] - 3)
-            & (nonc_p[fq + 1] == nonc_p[fq] + 1)
-            & (buf[starts[q] + 1] == ord("c")) & (buf[starts[q] + 2] == ord(":")))
-    for k in range(5):
-        t_ok &= nch_p[fq + k] == _T_SHAPE[k]
-    tag = q[t_ok]
-    # ISO / bare shape: "$" "*" and nothing else
-    q = np.flatnonzero(span == 2)
-    fq = first[q]
-    s_ok = (nch_p[fq] == _DOLLAR) & (nch_p[fq + 1] == _STAR) & (npos_p[fq + 1] == ends[q] - 3)
-    plain = q[s_ok]
-    rows = np.concatenate((tag, plain))
-    if rows.size == 0:
-        return None
-    dk = np.concatenate((first[tag] + 3, first[plain]))  # the "$" (non-comma delimiter index)
-    sidx = npos[dk]
-    star = npos[dk + 1]
-    dsp = nonc[dk]  # the "$" and the "*" in the index of all delimiters
-    nfields = nonc[dk + 1] - dsp - 1
-    pos_p = np.concatenate((pos, np.full(pad, -10, dtype=np.int64)))
+    dpos = np.flatnonzero((raw == _DOLLAR) | (raw == _BANG))
+    if dpos.size == nlines and bool(((dpos >= starts) & (dpos < ends)).all()):
+        rows = np.arange(nlines)  # one "$" in every line: the usual case
+        sidx = dpos
+    else:  # the lines with exactly one "$"
+        line = np.searchsorted(starts, dpos, side="right") - 1
+        inside = (line >= 0) & (dpos < ends[np.maximum(line, 0)])
+        line, dpos = line[inside], dpos[inside]
+        count = np.bincount(line, minlength=nlines)
+        one = count[line] == 1
+        rows, sidx = line[one], dpos[one]
+    s, e = starts[rows], ends[rows]
+    star = e - 3
+    tagged = buf[s] == _BSLASH
+    # TAG block "\c:<number>*hh\" right before the "$"; the number is checked by its decode
+    tstar = sidx - 4
+    simple_tag = (tagged & (buf[np.maximum(sidx - 1, 0)] == _BSLASH) & (buf[np.maximum(tstar, 0)] == _STAR)
+                  & (buf[s + 1] == ord("c")) & (buf[s + 2] == ord(":")) & (tstar > s + 3))
+    tag_k = np.flatnonzero(simple_tag)
+    tval = _tag_times(buf, s[tag_k] + 3, tstar[tag_k])
+    good_tag = np.isfinite(tval)
+    common = ~tagged
+    common[tag_k[good_tag]] = True
+    is_odd = np.ones(nlines, dtype=bool)
+    is_odd[rows[common]] = False
+    keep_k = np.flatnonzero(common)
+    rows, sidx, s, e, star, tagged = rows[keep_k], sidx[keep_k], s[keep_k], e[keep_k], star[keep_k], tagged[keep_k]
     px = _PrefixXor(buf, n)
     cs = _hex2(buf, star + 1)
-    chk = (cs >= 0) & ((px.at(star) ^ px.at(sidx + 1)) == cs)
-    nt = tag.size
-    tstar = npos[first[tag] + 1]
-    tstart = starts[tag] + 1
-    tcs = _hex2(buf, tstar + 1)
-    chk[:nt] &= (tcs >= 0) & ((px.at(tstar) ^ px.at(tstart)) == tcs)
-    # the address: 5 characters, then a comma (or the "*")
-    addr = np.where(nfields > 0, pos_p[dsp + 1] == sidx + 6, star == sidx + 6)
+    chk = (star > sidx) & (buf[star] == _STAR) & (cs >= 0) & ((px.at(star) ^ px.at(sidx + 1)) == cs)
+    tk = np.flatnonzero(tagged)
+    if tk.size:
+        ts, te = s[tk] + 1, sidx[tk] - 4
+        chk[tk] &= (px.at(te) ^ px.at(ts)) == _hex2(buf, te + 1)
+    sw = _words_at(buf, sidx)  # "$" t t s s s "," ...: the 3 type letters are bytes 3..5
+    addr = (((sw >> np.uint64(48)) & np.uint64(0xFF)) == _COMMA) | (star == sidx + 6)
     valid = chk & addr
-    w = _words_at(buf, sidx)  # "$" t t s s s "," ...: the 3 type letters are bytes 3..5
-    code = (((w >> np.uint64(24)) & np.uint64(0xFF)) << np.uint64(16)
-            | ((w >> np.uint64(32)) & np.uint64(0xFF)) << np.uint64(8)
-            | ((w >> np.uint64(40)) & np.uint64(0xFF))).astype(np.int64)
-    out = _Lines.empty(nlines, unterminated_last)
+    code = (((sw >> np.uint64(24)) & np.uint64(0xFF)) << np.uint64(16)
+            | ((sw >> np.uint64(32)) & np.uint64(0xFF)) << np.uint64(8)
+            | ((sw >> np.uint64(40)) & np.uint64(0xFF))).astype(np.int64)
+    out = _Lines.empty(nlines, data[-1] not in (_NL, _CR))
     out.checksum_ok[rows] = chk
-    # time stamps: TAG "c:<value>" (unix s, or ms above 1e11), ISO before the "$"
-    tv = valid[:nt]
-    val = parse_decimal(buf, np.where(tv, tstart + 2, 0), np.where(tv, tstar, 0))
-    val = np.where(val > 1e11, val / 1000.0, val)
-    out.line_time[tag[tv]] = val[tv]
-    out.tag_row[tag[tv]] = True
-    iso = valid[nt:] & (sidx[nt:] > starts[plain])
-    iso_rows = plain[iso]
-    if iso_rows.size:
-        a = starts[iso_rows]
-        b = sidx[nt:][iso]
+    # time stamps: TAG (decoded above), ISO before the "$"
+    tv = valid[tk]
+    trows = rows[tk[tv]]
+    out.line_time[trows] = tval[good_tag][tv]
+    out.tag_row[trows] = True
+    iso = np.flatnonzero(valid & ~tagged & (sidx > s))
+    if iso.size:
+        a, b = s[iso], sidx[iso]
         for _ in range(4):  # the blanks between the stamp and the sentence
-            blank = (_byte_at(buf, b - 1) == 32) | (_byte_at(buf, b - 1) == 9)
+            blank = (buf[b - 1] == 32) | (buf[b - 1] == 9)
             b = b - (blank & (b > a))
-        out.line_time[iso_rows] = _iso_seconds(buf, a, b)
-        out.iso_row[iso_rows] = True
-    # the used fields of the used sentence types, all numbers in one decode
+        out.line_time[rows[iso]] = _iso_seconds(buf, a, b)
+        out.iso_row[rows[iso]] = True
+    # the used fields of the used sentence types: all numbers in one decode
+    cpos = np.flatnonzero(raw == _COMMA)
+    cpos = np.concatenate((cpos, [n + 1] * 12))  # past the last comma: beyond every "*"
     num_a, num_b, num_r, num_s, let_a, let_b, let_r, let_s = ([] for _ in range(8))
     for name, (nums, lets) in _FIELDS.items():
         sel = np.flatnonzero(valid & (code == _CODES[name]))
         if not sel.size:
             continue
-        out.tcode[rows[sel]] = _TYPE_INDEX[name]
-        nf, d0, st = nfields[sel], dsp[sel], star[sel]
-        for j, is_num in [(j, True) for j in nums] + [(j, False) for j in lets]:
-            present = nf >= j
-            a = np.where(present, pos_p[d0 + j] + 1, 0)
-            b = np.where(present, np.where(nf > j, pos_p[d0 + j + 1], st), 0)
-            if is_num:
-                num_a.append(a), num_b.append(b), num_r.append(rows[sel])
+        r = rows[sel]
+        out.tcode[r] = _TYPE_INDEX[name]
+        st = star[sel]
+        k0 = np.searchsorted(cpos, sidx[sel])  # the first comma of the sentence
+        js = nums + lets
+        c = cpos[k0[:, None] + np.arange(max(js) + 1)]  # its commas, one row per line
+        for col, j in enumerate(js):
+            present = c[:, j - 1] < st
+            a = np.where(present, c[:, j - 1] + 1, 0)
+            b = np.where(present, np.minimum(c[:, j], st), 0)
+            if col < len(nums):
+                num_a.append(a), num_b.append(b), num_r.append(r)
                 num_s.append(np.full(sel.size, _NUM_SLOT[(name, j)]))
             else:
-                let_a.append(a), let_b.append(b), let_r.append(rows[sel])
+                let_a.append(a), let_b.append(b), let_r.append(r)
                 let_s.append(np.full(sel.size, _LET_SLOT[(name, j)]))
     if num_a:
         out.num[np.concatenate(num_r), np.concatenate(num_s)] = parse_decimal(
@@ -646,9 +632,28 @@ def _template_lines(raw: np.ndarray) -> tuple[_Lines, np.ndarray, np.ndarray, np
     if let_a:
         a, b = np.concatenate(let_a), np.concatenate(let_b)
         out.let[np.concatenate(let_r), np.concatenate(let_s)] = np.where(b > a, buf[a], 0)
-    is_odd = np.ones(nlines, dtype=bool)
-    is_odd[rows] = False
     return out, np.flatnonzero(is_odd), starts, ends
+
+
+def _tag_times(buf: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """TAG block times ``buf[a:b]`` [s since 1970] (unix s, or ms above 1e11), NaN when no number.
+
+    Consecutive lines of one sample carry the same stamp: a text equal to the one before
+    (same length, same 16 bytes) takes its value without a decode.
+    """
+    if a.size == 0:
+        return np.full(0, np.nan)
+    length = b - a
+    lo = _words_at(buf, a)  # the first 8 and the next 8 characters, masked to the text
+    hi = _words_at(buf, a + 8)
+    lo &= _LOW[np.clip(length, 0, 8)]
+    hi &= _LOW[np.clip(length - 8, 0, 8)]
+    same = np.zeros(a.size, dtype=bool)
+    same[1:] = (lo[1:] == lo[:-1]) & (hi[1:] == hi[:-1]) & (length[1:] == length[:-1]) & (length[1:] <= 16)
+    new = np.flatnonzero(~same)
+    val = parse_decimal(buf, a[new], b[new])
+    val = np.where(val > 1e11, val / 1000.0, val)
+    return val[np.cumsum(~same) - 1]
 
 
 # ----------------------------------------------------------------------------- the general path
