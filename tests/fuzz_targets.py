@@ -2,7 +2,9 @@
 suite (a few hundred examples) and `make fuzz` (10^4 and more).
 
 Property: whatever the bytes, ``ingest_file`` returns an IngestResult or raises
-the project's TrialDataError; never another exception, never a hang.
+the project's TrialDataError; never another exception, never a hang; and the NMEA
+parser's direct path plus general path give what the general path alone gives
+(:func:`assert_same_parse`, issue #14).
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from hypothesis import strategies as st
 
 from seatrial.errors import TrialDataError
 from seatrial.ingest import IngestResult, ingest_file
+from seatrial.ingest.nmea import NmeaParse, general_parse, parse_nmea
 from seatrial.physics.zigzag import LinearNomoto
 from seatrial.sim.rawwriters import write_canonical_csv, write_nmea_bare, write_nmea_iso, write_nmea_tag
 from seatrial.sim.simulate import simulate_zigzag_record
@@ -48,8 +51,21 @@ def valid_files() -> dict[str, bytes]:
     return out
 
 
+def assert_same_parse(a: NmeaParse, b: NmeaParse) -> None:
+    """Every count, the time source, every sentence array (NaN equal to NaN)."""
+    assert (a.lines_total, a.lines_bad, a.lines_other, a.truncated_last, a.time_source) == \
+        (b.lines_total, b.lines_bad, b.lines_other, b.truncated_last, b.time_source)
+    assert a.sentences.keys() == b.sentences.keys()
+    for name, d in a.sentences.items():
+        assert d.keys() == b.sentences[name].keys(), name
+        for key, v in d.items():
+            np.testing.assert_array_equal(v, b.sentences[name][key], err_msg=f"{name}.{key}")
+
+
 def check_ingest(data: bytes, suffix: str) -> None:
     """The fuzz property for one input."""
+    if suffix != ".csv":
+        assert_same_parse(parse_nmea(data), general_parse(data))
     with tempfile.TemporaryDirectory() as d:
         p = Path(d) / f"fuzz{suffix}"
         p.write_bytes(data)

@@ -126,6 +126,7 @@ class NmeaParse:
     time_source: str | None  # "tag" | "iso" | "rmc" | None
     sentences: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
+    lines_general: int = 0  # lines parsed by the general path (not of a common shape)
 
 
 # ----------------------------------------------------------------------------- low level
@@ -507,19 +508,30 @@ def parse_nmea(data: bytes) -> NmeaParse:
     buffer of those lines alone. Both give the same per-line arrays (tests/test_ingest_nmea.py
     checks the two on every test input).
     """
-    raw = np.frombuffer(data, dtype=np.uint8)
-    fast = _common_lines(data) if raw.size else None
+    fast = _common_lines(data) if data else None
     if fast is None:
-        return _finish(_general_lines(data))
+        return general_parse(data)
     lines, odd, starts, ends = fast
     if odd.size:
         if odd.size > lines.nlines // 2:  # mostly other shapes: the general path on the whole file
-            return _finish(_general_lines(data))
+            return general_parse(data)
         last_open = lines.unterminated_last and odd[-1] == lines.nlines - 1
         sub = b"\n".join([data[a:b] for a, b in zip(starts[odd].tolist(), ends[odd].tolist())])
         rest = _general_lines(sub if last_open else sub + b"\n")
+        assert rest.nlines == odd.size, (rest.nlines, odd.size)
         lines.put(odd, rest)
-    return _finish(lines)
+    res = _finish(lines)
+    res.lines_general = int(odd.size)
+    return res
+
+
+def general_parse(data: bytes) -> NmeaParse:
+    """:func:`parse_nmea` by the general path alone (every line searched; the reference the
+    common path is tested against)."""
+    lines = _general_lines(data)
+    res = _finish(lines)
+    res.lines_general = lines.nlines
+    return res
 
 
 def _common_lines(data: bytes) -> tuple[_Lines, np.ndarray, np.ndarray, np.ndarray] | None:
@@ -574,13 +586,10 @@ def _common_lines(data: bytes) -> tuple[_Lines, np.ndarray, np.ndarray, np.ndarr
     is_odd[rows[common]] = False
     keep_k = np.flatnonzero(common)
     rows, sidx, s, e, star, tagged = rows[keep_k], sidx[keep_k], s[keep_k], e[keep_k], star[keep_k], tagged[keep_k]
-    px = _PrefixXor(buf, n)
-    cs = _hex2(buf, star + 1)
-    chk = (star > sidx) & (buf[star] == _STAR) & (cs >= 0) & ((px.at(star) ^ px.at(sidx + 1)) == cs)
     tk = np.flatnonzero(tagged)
-    if tk.size:
-        ts, te = s[tk] + 1, sidx[tk] - 4
-        chk[tk] &= (px.at(te) ^ px.at(ts)) == _hex2(buf, te + 1)
+    sum_s, sum_t = _segment_xor(buf, n, sidx + 1, star, s[tk] + 1, sidx[tk] - 4, tk)
+    chk = (star > sidx) & (buf[star] == _STAR) & (sum_s == _hex2(buf, star + 1))
+    chk[tk] &= sum_t == _hex2(buf, sidx[tk] - 3)
     sw = _words_at(buf, sidx)  # "$" t t s s s "," ...: the 3 type letters are bytes 3..5
     addr = (((sw >> np.uint64(48)) & np.uint64(0xFF)) == _COMMA) | (star == sidx + 6)
     valid = chk & addr
@@ -633,6 +642,30 @@ def _common_lines(data: bytes) -> tuple[_Lines, np.ndarray, np.ndarray, np.ndarr
         a, b = np.concatenate(let_a), np.concatenate(let_b)
         out.let[np.concatenate(let_r), np.concatenate(let_s)] = np.where(b > a, buf[a], 0)
     return out, np.flatnonzero(is_odd), starts, ends
+
+
+def _segment_xor(buf: np.ndarray, n: int, a: np.ndarray, b: np.ndarray, ta: np.ndarray, tb: np.ndarray,
+                 tk: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """XOR of the bytes ``buf[a:b]`` of every line and of ``buf[ta:tb]`` of the lines ``tk``
+    (the sentence and TAG block checksums), by one ``np.bitwise_xor.reduceat``.
+
+    The segments of all lines are in file order (``ta < tb < a`` in a line, lines in
+    order); an empty segment (``b == a``) is 0; -2 (no checksum) where ``b < a``.
+    """
+    m = a.size
+    k = np.arange(m) * 2 + np.bincount(tk, minlength=m).cumsum() * 2 if tk.size else np.arange(m) * 2
+    idx = np.empty(2 * m + 2 * tk.size, dtype=np.int64)
+    idx[k] = a
+    idx[k + 1] = b
+    if tk.size:
+        idx[k[tk] - 2] = ta
+        idx[k[tk] - 1] = tb
+    ordered = np.concatenate((np.diff(idx) > 0, [True]))
+    x = np.bitwise_xor.reduceat(buf[:n], np.clip(idx, 0, n - 1)).astype(np.int64)
+    x = np.where(ordered, x, -2)
+    sums = np.where(b == a, 0, x[k])
+    tsums = np.where(tb == ta, 0, x[k[tk] - 2]) if tk.size else np.zeros(0, dtype=np.int64)
+    return sums, tsums
 
 
 def _tag_times(buf: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:

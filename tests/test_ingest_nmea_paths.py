@@ -1,0 +1,129 @@
+"""The two paths of the NMEA parser give the same result (issue #14 item 2).
+
+``parse_nmea`` parses the lines of the common shapes (a TAG block ``\\c:<time>*hh\\``, an ISO
+prefix, a bare sentence) by the direct path and only the other lines by the general path;
+``general_parse`` runs the general path (the parser before issue #14, every line searched) on
+every line. The reference is the general path, itself checked field by field against pynmea2
+(tests/test_ingest_nmea.py): on every input here the two results are equal in every count,
+every array and every time, and the fleet formats never reach the general path. The fuzz
+targets (tests/fuzz_targets.py, tests/test_fuzz.py, `make fuzz`) check the same on random and
+mutated files.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fuzz_targets import assert_same_parse
+from helpers import EPOCH_2026, checksum, nmea_lines, sentence, tag, zigzag
+
+from seatrial.ingest.nmea import NmeaParse, general_parse, parse_nmea
+from seatrial.physics.zigzag import LinearNomoto
+from seatrial.sim import simulate as sim
+from seatrial.sim.rawwriters import write_nmea_bare, write_nmea_iso, write_nmea_tag
+
+SAMPLE = Path(__file__).resolve().parents[1] / "sample_trials"
+SAMPLE_NMEA = sorted(p for p in SAMPLE.rglob("*") if p.suffix in (".nmea", ".log", ".txt"))
+
+
+def both(data: bytes) -> NmeaParse:
+    res = parse_nmea(data)
+    assert_same_parse(res, general_parse(data))
+    return res
+
+
+@pytest.fixture(scope="module")
+def rec():
+    """A 10/10 zigzag at 10 Hz through 360 deg (the forward model, seeded)."""
+    return sim.simulate_zigzag_record(LinearNomoto(0.05, 30.0), 10.0, 10.0, rate_hz=10.0,
+                                      rng=np.random.default_rng(14), start_heading_deg=355.0,
+                                      n_executes=4)
+
+
+@pytest.mark.parametrize("path", SAMPLE_NMEA, ids=lambda p: p.name)
+def test_sample_files_same_by_both_paths(path):
+    both(path.read_bytes())
+
+
+@pytest.mark.parametrize("writer,kw", [(write_nmea_tag, {"tag_time": "s"}), (write_nmea_tag, {"tag_time": "ms"}),
+                                       (write_nmea_tag, {"eol": "\n"}), (write_nmea_iso, {}),
+                                       (write_nmea_iso, {"eol": "\r\n"}), (write_nmea_bare, {})])
+def test_writer_formats_take_the_direct_path_only(tmp_path, rec, writer, kw):
+    """The simulator's formats: every line by the direct path (before issue #14 there was
+    only the general path: lines_general did not exist), the same result as the general path."""
+    data = writer(tmp_path / "x.nmea", rec, **kw).read_bytes()
+    res = both(data)
+    assert res.lines_general == 0 and res.lines_bad == 0 and res.lines_total > 1000
+    # a cut last line and a few broken lines: still the direct path for the rest
+    lines = data.splitlines(keepends=True)
+    broken = bytearray(b"".join(lines[:-1]) + lines[-1][:-9])
+    broken[len(lines[0]) + len(lines[1].rstrip()) - 5] ^= 0x01  # a flipped bit in a sentence: a checksum failure
+    res = both(bytes(broken))
+    assert res.truncated_last and res.lines_bad == 1 and res.lines_general == 0
+
+
+def test_fleet_trial_same_by_both_paths(tmp_path):
+    """A 15-minute 10 Hz trial of the fleet simulator (the format of the fleet bench)."""
+    rows = sim.simulate_fleet(tmp_path, 1, 1, seed=3, rate_hz=10.0, duration_s=900.0, formats=["nmea_tag"],
+                              effects=())
+    data = (tmp_path / rows[0]["file"]).read_bytes()
+    res = both(data)
+    assert res.lines_general == 0 and res.lines_total >= 27000 and res.time_source == "tag"
+
+
+def _odd_lines() -> list[str]:
+    """Lines of other shapes, each a case of the general path (and of the reference)."""
+    body = "HEHDT,123.4,T"
+    cs = checksum(body)
+    return [
+        "\\s:GP01,c:1772445600*" + checksum("s:GP01,c:1772445600") + "\\$" + body + "*" + cs,  # more TAG fields
+        "\\c:1772445600,s:GP01*" + checksum("c:1772445600,s:GP01") + "\\$" + body + "*" + cs,
+        "\\c:17724x5600*" + checksum("c:17724x5600") + "\\$" + body + "*" + cs,  # TAG time no number
+        "\\c:1772445600*00\\$" + body + "*" + cs,  # bad TAG checksum
+        "\\c:1772445600*" + checksum("c:1772445600") + "\\ $" + body + "*" + cs,  # blank before $
+        "!AIVDM,1,1,,A,13aG?P0P00PD;88MD5MTDww@2<0L,0*" + checksum("AIVDM,1,1,,A,13aG?P0P00PD;88MD5MTDww@2<0L,0"),
+        "$HEHDT,12$3.4,T*" + checksum("HEHDT,12$3.4,T"),  # two $
+        "HEHDT,123.4,T*" + cs,  # no $
+        "2026-03-02T10:00:00.100Z\t$" + body + "*" + cs,  # a tab before the sentence
+        "2026-03-02T10:00:00.100Z  $" + body + "*" + cs,
+        "$" + body + "*" + cs.lower(),
+        "$" + body + "*" + cs + " ",  # a blank after the checksum
+        "$*00", "$", "*", "\\", "\\c:1*", "$HEHDT*" + checksum("HEHDT"), "$HEHDT" + "*" + checksum("HEHDT,"),
+        "$HEHD,1.0,T*" + checksum("HEHD,1.0,T"),  # a 4-letter address
+        "$HEHDT,1*2,T*" + checksum("HEHDT,1*2,T"),  # a * inside
+        "\\c:1772445600.5*" + checksum("c:1772445600.5") + "\\$AGRSA,-3.5,A,,V*" + checksum("AGRSA,-3.5,A,,V"),
+    ]
+
+
+@pytest.mark.parametrize("eol", ["\n", "\r\n", "\r"])
+def test_odd_lines_among_common_ones_same_by_both_paths(eol):
+    tr = zigzag(duration_s=120.0, rate_hz=2.0, seed=5)
+    lines = nmea_lines(tr, "tag", rate_hz=2.0)
+    odd = _odd_lines()
+    for k, ln in enumerate(odd):  # spread over the log
+        lines.insert(7 * k + 3, ln)
+    res = both((eol.join(lines) + eol).encode())
+    assert 0 < res.lines_general <= len(odd) and res.lines_bad > 0 and res.lines_other > 0
+    res = both(eol.join(lines + [odd[0]]).encode())  # an odd, unterminated last line
+    assert res.lines_general >= 1
+
+
+def test_every_line_odd_and_empty_inputs_same_by_both_paths():
+    odd = "\n".join(_odd_lines()) + "\n"
+    both(odd.encode())
+    for data in (b"", b"\n", b"\r\n\r\n", b"$", b"\\", b"garbage without structure", b"\x00\x01\x02"):
+        both(data)
+
+
+def test_iso_and_bare_lines_same_by_both_paths():
+    tr = zigzag(duration_s=120.0, rate_hz=2.0, seed=6)
+    for style in ("iso", "bare"):
+        lines = nmea_lines(tr, style, rate_hz=2.0)
+        lines[5] = lines[5].replace("2026", "2O26")  # an ISO stamp that is no time
+        both(("\n".join(lines) + "\n").encode())
+    stamped = [f"2026-03-02T10:00:{k:02d}{suffix} " + sentence("HEHDT,1.0,T")
+               for k, suffix in enumerate(["Z", "+01:00", "+0100", "-05", ".5Z", ".123456789Z", "X"])]
+    both(("\n".join(stamped) + "\n").encode())
+    both(("\n".join([tag("c:" + str(int(EPOCH_2026)))]) + "\n").encode())
