@@ -93,7 +93,7 @@ def decode_utf16(data: bytes, path: str) -> tuple[bytes, str | None]:
 
 
 def _check_bytes(data: bytes, path: str) -> None:
-    if not data.strip():
+    if not data or data.isspace():  # (isspace stops at the first other byte; strip() copies the file)
         raise TrialDataError("the file is empty", path=path, reason="empty_file")
     head = data[:65536]
     arr = np.frombuffer(head, dtype=np.uint8)
@@ -103,13 +103,18 @@ def _check_bytes(data: bytes, path: str) -> None:
                              f"{len(head)} bytes; not a text log", path=path, reason="binary_garbage")
 
 
-def _resample(t_target: np.ndarray, t_sig: np.ndarray, v_sig: np.ndarray, angle: bool = False
-              ) -> np.ndarray | None:
-    """Values of a signal at ``t_target`` [s], linear in time; NaN farther than 3 intervals from a sample."""
+def _resample(t_target: np.ndarray, t_sig: np.ndarray, v_sig: np.ndarray, angle: bool = False,
+              cache: dict | None = None) -> np.ndarray | None:
+    """Values of a signal at ``t_target`` [s], linear in time; NaN farther than 3 intervals from a sample.
+
+    ``cache`` (a dict kept by the caller) keeps the far-from-a-sample mask of a time base
+    whose samples are all finite, for the next signal on the same ``t_sig`` array.
+    """
     fin = np.isfinite(t_sig) & np.isfinite(v_sig)
     if not fin.any():
         return None
-    ts, vs = t_sig[fin], v_sig[fin]
+    every = bool(fin.all())
+    ts, vs = (t_sig, v_sig) if every else (t_sig[fin], v_sig[fin])
     d = np.diff(ts)
     if not (d >= 0).all():
         order = np.argsort(ts, kind="stable")
@@ -123,13 +128,19 @@ def _resample(t_target: np.ndarray, t_sig: np.ndarray, v_sig: np.ndarray, angle:
     out = np.interp(t_target, ts, vs)
     if angle:
         out = np.mod(out, 360.0)
-    d = d[d > 0]
-    tol = 3.0 * float(np.median(d)) if d.size else 1e-6
-    k = np.searchsorted(ts, t_target)
-    left = ts[np.clip(k - 1, 0, ts.size - 1)]
-    right = ts[np.clip(k, 0, ts.size - 1)]
-    dist = np.minimum(np.abs(t_target - left), np.abs(right - t_target))
-    out[~(dist <= tol)] = np.nan
+    key = (id(t_sig), id(t_target))
+    far = cache.get(key) if (cache is not None and every) else None
+    if far is None:
+        d = d[d > 0]
+        tol = 3.0 * float(np.median(d)) if d.size else 1e-6
+        k = np.searchsorted(ts, t_target)
+        left = ts[np.clip(k - 1, 0, ts.size - 1)]
+        right = ts[np.clip(k, 0, ts.size - 1)]
+        dist = np.minimum(np.abs(t_target - left), np.abs(right - t_target))
+        far = ~(dist <= tol)
+        if cache is not None and every:
+            cache[key] = far
+    out[far] = np.nan
     return out
 
 
@@ -153,11 +164,13 @@ def nmea_signals(parse: NmeaParse, path: str) -> RawSignals:
     fields = {"heading_deg": f"{head_src} heading", "rudder_deg": "RSA rudder",
               "yaw_rate_deg_s": "ROT rate of turn", "time": f"{parse.time_source} time"}
 
+    cache: dict = {}  # the far-from-a-sample masks of the time bases (VTG: SOG and COG; RMC+GGA)
+
     def at(name: str, key: str, angle: bool = False):
         d = s[name]
         if d["line"].size == 0:
             return None
-        return _resample(t, d["time_s"], d[key], angle=angle)
+        return _resample(t, d["time_s"], d[key], angle=angle, cache=cache)
 
     rot = at("ROT", "rot_deg_min")
     sog = at("VTG", "sog_kn")
@@ -171,8 +184,10 @@ def nmea_signals(parse: NmeaParse, path: str) -> RawSignals:
     stw = at("VHW", "stw_kn")
     fields["stw_mps"] = "VHW speed through water"
     pos_t = np.concatenate((s["RMC"]["time_s"], s["GGA"]["time_s"]))
-    lat = _resample(t, pos_t, np.concatenate((s["RMC"]["lat_deg"], s["GGA"]["lat_deg"]))) if pos_t.size else None
-    lon = _resample(t, pos_t, np.concatenate((s["RMC"]["lon_deg"], s["GGA"]["lon_deg"]))) if pos_t.size else None
+    lat = (_resample(t, pos_t, np.concatenate((s["RMC"]["lat_deg"], s["GGA"]["lat_deg"])), cache=cache)
+           if pos_t.size else None)
+    lon = (_resample(t, pos_t, np.concatenate((s["RMC"]["lon_deg"], s["GGA"]["lon_deg"])), cache=cache)
+           if pos_t.size else None)
     return RawSignals(
         time_s=t, heading_deg=h["heading_deg"], rudder_deg=at("RSA", "rudder_deg"),
         yaw_rate_deg_s=None if rot is None else rot / 60.0,

@@ -232,11 +232,11 @@ def _word_digits(v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     the digits with the dot taken out (the bytes left of the dot move one byte up: a
     leading zero), by :func:`_eight_digits`.
     """
-    nondig = (((v & _B7F) + _B76) | v) & _B80  # 0x80 in the bytes >= 10
-    dot = _zero_bytes(v ^ _B1E)
-    valid = (nondig == dot) & ((dot & (dot - np.uint64(1))) == 0)
+    dot = (((v & _B7F) + _B76) | v) & _B80  # 0x80 in the bytes >= 10: valid when only a dot
+    ff = (dot >> np.uint64(7)) * np.uint64(0xFF)  # 0xFF in those bytes
+    digits = v ^ (ff & _B1E)  # a dot byte to 0, any other of those bytes to non-zero
+    valid = ((digits & ff) == 0) & (np.bitwise_count(dot) <= 1)
     col = np.bitwise_count((dot - np.uint64(1)) & ~dot) >> 3  # 8 when there is no dot
-    digits = v ^ ((dot >> np.uint64(7)) * np.uint64(0x1E))  # the dot byte to 0
     left = _LEFT[col]
     return valid, _eight_digits(((digits & left) << np.uint64(8)) | (digits & ~left)), col
 
@@ -550,8 +550,17 @@ def _common_lines(data: bytes) -> tuple[_Lines, np.ndarray, np.ndarray, np.ndarr
     n = len(data)
     buf = np.frombuffer(data + bytes(32), dtype=np.uint8)  # zeros after the end for the word reads
     raw = buf[:n]
-    nl = np.flatnonzero(raw <= _CR)
-    nl = nl[(raw[nl] == _NL) | (raw[nl] == _CR)]
+    # one pass for the line ends, the "$"/"!" and the commas (the positions of the three, sorted)
+    mask = raw <= _CR
+    mask |= raw == _COMMA
+    mask |= raw == _DOLLAR
+    if b"!" in data:
+        mask |= raw == _BANG
+    pos = np.flatnonzero(mask)
+    kind = raw[pos]
+    cpos = pos[kind == _COMMA]
+    dpos = pos[(kind == _DOLLAR) | (kind == _BANG)]
+    nl = pos[(kind == _NL) | (kind == _CR)]
     starts = np.concatenate(([0], nl + 1))
     ends = np.concatenate((nl, [n]))
     keep = ends > starts
@@ -559,7 +568,6 @@ def _common_lines(data: bytes) -> tuple[_Lines, np.ndarray, np.ndarray, np.ndarr
     nlines = starts.size
     if nlines == 0:
         return None
-    dpos = np.flatnonzero((raw == _DOLLAR) | (raw == _BANG))
     if dpos.size == nlines and bool(((dpos >= starts) & (dpos < ends)).all()):
         rows = np.arange(nlines)  # one "$" in every line: the usual case
         sidx = dpos
@@ -612,35 +620,35 @@ def _common_lines(data: bytes) -> tuple[_Lines, np.ndarray, np.ndarray, np.ndarr
         out.line_time[rows[iso]] = _iso_seconds(buf, a, b)
         out.iso_row[rows[iso]] = True
     # the used fields of the used sentence types: all numbers in one decode
-    cpos = np.flatnonzero(raw == _COMMA)
     cpos = np.concatenate((cpos, [n + 1] * 12))  # past the last comma: beyond every "*"
-    num_a, num_b, num_r, num_s, let_a, let_b, let_r, let_s = ([] for _ in range(8))
+    vcode = np.where(valid, code, -1)
+    parts = {True: [], False: []}  # (line rows, field columns, starts, ends) of the numbers / letters
     for name, (nums, lets) in _FIELDS.items():
-        sel = np.flatnonzero(valid & (code == _CODES[name]))
+        sel = np.flatnonzero(vcode == _CODES[name])
         if not sel.size:
             continue
         r = rows[sel]
         out.tcode[r] = _TYPE_INDEX[name]
-        st = star[sel]
         k0 = np.searchsorted(cpos, sidx[sel])  # the first comma of the sentence
-        js = nums + lets
-        c = cpos[k0[:, None] + np.arange(max(js) + 1)]  # its commas, one row per line
-        for col, j in enumerate(js):
-            present = c[:, j - 1] < st
-            a = np.where(present, c[:, j - 1] + 1, 0)
-            b = np.where(present, np.minimum(c[:, j], st), 0)
-            if col < len(nums):
-                num_a.append(a), num_b.append(b), num_r.append(r)
-                num_s.append(np.full(sel.size, _NUM_SLOT[(name, j)]))
-            else:
-                let_a.append(a), let_b.append(b), let_r.append(r)
-                let_s.append(np.full(sel.size, _LET_SLOT[(name, j)]))
-    if num_a:
-        out.num[np.concatenate(num_r), np.concatenate(num_s)] = parse_decimal(
-            buf, np.concatenate(num_a), np.concatenate(num_b))
-    if let_a:
-        a, b = np.concatenate(let_a), np.concatenate(let_b)
-        out.let[np.concatenate(let_r), np.concatenate(let_s)] = np.where(b > a, buf[a], 0)
+        c = cpos[k0[:, None] + np.arange(max(nums + lets) + 1)]  # its commas, one row per line
+        st = star[sel, None]
+        for is_num, js, slot in ((True, nums, _NUM_SLOT), (False, lets, _LET_SLOT)):
+            if js:
+                j = np.array(js)
+                # field j: after comma j, up to the next comma or the "*"; absent (b < a) beyond the "*"
+                parts[is_num].append((r, np.array([slot[(name, x)] for x in js]), c[:, j - 1] + 1,
+                                      np.minimum(c[:, j], st)))
+    for is_num, p in parts.items():
+        if not p:
+            continue
+        r = np.concatenate([np.repeat(x[0], x[1].size) for x in p])
+        col = np.concatenate([np.tile(x[1], x[0].size) for x in p])
+        a = np.concatenate([x[2].ravel() for x in p])
+        b = np.concatenate([x[3].ravel() for x in p])
+        if is_num:
+            out.num[r, col] = parse_decimal(buf, a, b)
+        else:
+            out.let[r, col] = np.where(b > a, buf[np.minimum(a, n)], 0)
     return out, np.flatnonzero(is_odd), starts, ends
 
 
@@ -649,22 +657,20 @@ def _segment_xor(buf: np.ndarray, n: int, a: np.ndarray, b: np.ndarray, ta: np.n
     """XOR of the bytes ``buf[a:b]`` of every line and of ``buf[ta:tb]`` of the lines ``tk``
     (the sentence and TAG block checksums), by one ``np.bitwise_xor.reduceat``.
 
-    The segments of all lines are in file order (``ta < tb < a`` in a line, lines in
-    order); an empty segment (``b == a``) is 0; -2 (no checksum) where ``b < a``.
+    The segments are in file order (``ta < tb < a`` in a line, lines in order); a line
+    without a TAG segment gets the empty one ``[a, a)``. An empty segment is 0; -2 (no
+    checksum) where ``b < a``.
     """
-    m = a.size
-    k = np.arange(m) * 2 + np.bincount(tk, minlength=m).cumsum() * 2 if tk.size else np.arange(m) * 2
-    idx = np.empty(2 * m + 2 * tk.size, dtype=np.int64)
-    idx[k] = a
-    idx[k + 1] = b
-    if tk.size:
-        idx[k[tk] - 2] = ta
-        idx[k[tk] - 1] = tb
-    ordered = np.concatenate((np.diff(idx) > 0, [True]))
-    x = np.bitwise_xor.reduceat(buf[:n], np.clip(idx, 0, n - 1)).astype(np.int64)
-    x = np.where(ordered, x, -2)
-    sums = np.where(b == a, 0, x[k])
-    tsums = np.where(tb == ta, 0, x[k[tk] - 2]) if tk.size else np.zeros(0, dtype=np.int64)
+    t0 = a.copy()
+    t1 = a.copy()
+    t0[tk] = ta
+    t1[tk] = tb
+    idx = np.column_stack((t0, t1, a, b)).ravel()
+    if idx.size and (int(idx.min()) < 0 or int(idx.max()) >= n):
+        idx = np.clip(idx, 0, n - 1)
+    x = np.bitwise_xor.reduceat(buf[:n], idx).astype(np.int64)
+    sums = np.where(b > a, x[2::4], np.where(b == a, 0, -2))
+    tsums = np.where(tb > ta, x[0::4][tk], np.where(tb == ta, 0, -2))
     return sums, tsums
 
 
@@ -684,7 +690,12 @@ def _tag_times(buf: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     same = np.zeros(a.size, dtype=bool)
     same[1:] = (lo[1:] == lo[:-1]) & (hi[1:] == hi[:-1]) & (length[1:] == length[:-1]) & (length[1:] <= 16)
     new = np.flatnonzero(~same)
-    val = parse_decimal(buf, a[new], b[new])
+    a, b = a[new], b[new]
+    # both decoders are exact; the byte matrix is the faster one for integers (unix ms)
+    if (length[new] <= 15).all() and not (buf[np.maximum(b - 4, 0)] == ord(".")).any():
+        val = _parse_decimal_matrix(buf, a, b)
+    else:
+        val = parse_decimal(buf, a, b)
     val = np.where(val > 1e11, val / 1000.0, val)
     return val[np.cumsum(~same) - 1]
 

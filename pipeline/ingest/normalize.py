@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
+from scipy.fft import next_fast_len
 
 from seatrial.columns import column_names
 from seatrial.errors import TrialDataError
@@ -126,8 +127,9 @@ def best_lagged_correlation(t: np.ndarray, x: np.ndarray, y: np.ndarray,
     step = max(1, max_lag // 200)
     lags = np.arange(0, max_lag + 1, step)
     m = xs.size
-    # sum_i xs[i] * ys[i + lag] for every lag at once (one FFT cross-correlation)
-    nfft = 1 << int(2 * m - 1).bit_length()
+    # sum_i xs[i] * ys[i + lag] for every lag at once (one FFT cross-correlation); no circular
+    # wrap for lags up to max_lag when nfft >= m + max_lag (the zero padding covers them)
+    nfft = next_fast_len(m + max_lag + 1, real=True)
     cross = np.fft.irfft(np.conj(np.fft.rfft(xs, nfft)) * np.fft.rfft(ys, nfft), nfft)[lags]
     # sum of xs[: m - lag]**2 and of ys[lag:]**2 from cumulative sums
     cx = np.concatenate(([0.0], np.cumsum(xs * xs)))
