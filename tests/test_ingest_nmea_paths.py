@@ -127,3 +127,23 @@ def test_iso_and_bare_lines_same_by_both_paths():
                for k, suffix in enumerate(["Z", "+01:00", "+0100", "-05", ".5Z", ".123456789Z", "X"])]
     both(("\n".join(stamped) + "\n").encode())
     both(("\n".join([tag("c:" + str(int(EPOCH_2026)))]) + "\n").encode())
+
+
+@pytest.mark.parametrize("block", [64, 333, 4096])
+@pytest.mark.parametrize("eol", ["\n", "\r\n", "\r"])
+def test_blocks_of_any_size_same_by_both_paths(monkeypatch, block, eol):
+    """The file is parsed in blocks that end after a CR or LF (a CRLF may be cut in two, a
+    line longer than a block keeps it whole): the same result for every block size."""
+    import seatrial.ingest.nmea as nmea
+
+    tr = zigzag(duration_s=60.0, rate_hz=2.0, seed=8)
+    lines = nmea_lines(tr, "tag", rate_hz=2.0)
+    for k, ln in enumerate(_odd_lines()):
+        lines.insert(5 * k + 2, ln)
+    lines.insert(40, "$GPTXT," + "x" * 5000 + "*00")  # longer than the blocks
+    data = (eol.join(lines) + eol).encode()
+    ref = general_parse(data)
+    monkeypatch.setattr(nmea, "BLOCK_BYTES", block)
+    assert len(nmea._blocks(data)) > 3
+    assert_same_parse(parse_nmea(data), ref)
+    assert_same_parse(parse_nmea(data[:-7]), general_parse(data[:-7]))  # a cut last line

@@ -86,6 +86,17 @@ class _Lines:
     line_time: np.ndarray
     num: np.ndarray
     let: np.ndarray
+    lines_general: int = 0  # lines by the general path
+
+    _ARRAYS = ("checksum_ok", "tcode", "tag_row", "iso_row", "line_time", "num", "let")
+
+    @classmethod
+    def concat(cls, parts: list[_Lines]) -> _Lines:
+        """The lines of consecutive blocks as one."""
+        out = cls(sum(p.nlines for p in parts), parts[-1].unterminated_last,
+                  *[np.concatenate([getattr(p, k) for p in parts]) for k in cls._ARRAYS])
+        out.lines_general = sum(p.lines_general for p in parts)
+        return out
 
     @classmethod
     def empty(cls, nlines: int, unterminated_last: bool) -> _Lines:
@@ -96,7 +107,7 @@ class _Lines:
 
     def put(self, idx: np.ndarray, other: _Lines) -> None:
         """Set the lines ``idx`` from ``other`` (its lines in order)."""
-        for name in ("checksum_ok", "tcode", "tag_row", "iso_row", "line_time", "num", "let"):
+        for name in self._ARRAYS:
             getattr(self, name)[idx] = getattr(other, name)
 
 
@@ -508,21 +519,57 @@ def parse_nmea(data: bytes) -> NmeaParse:
     buffer of those lines alone. Both give the same per-line arrays (tests/test_ingest_nmea.py
     checks the two on every test input).
     """
-    fast = _common_lines(data) if data else None
-    if fast is None:
+    blocks = [_block_lines(data[a:b]) for a, b in _blocks(data)]
+    if not blocks:
         return general_parse(data)
+    lines = blocks[0] if len(blocks) == 1 else _Lines.concat(blocks)
+    res = _finish(lines)
+    res.lines_general = lines.lines_general
+    return res
+
+
+BLOCK_BYTES = 1 << 18  # about 6000 lines: the temporaries of a block stay in the CPU cache
+
+
+def _blocks(data: bytes) -> list[tuple[int, int]]:
+    """Bounds of blocks of about BLOCK_BYTES that end right after a CR or LF (lines are
+    independent of each other, so the blocks are parsed one by one)."""
+    out, a, n = [], 0, len(data)
+    while a < n:
+        b = a + BLOCK_BYTES
+        if b >= n:
+            out.append((a, n))
+            break
+        cut = max(data.rfind(b"\n", a, b), data.rfind(b"\r", a, b))
+        if cut < 0:  # no line end in the block: up to the next one
+            nxt = [k for k in (data.find(b"\n", b), data.find(b"\r", b)) if k >= 0]
+            cut = min(nxt) if nxt else n - 1
+        out.append((a, cut + 1))
+        a = cut + 1
+    return out
+
+
+def _block_lines(data: bytes) -> _Lines:
+    """The per-line arrays of a block: its common lines by :func:`_common_lines`, the others
+    by :func:`_general_lines` on a buffer of those lines alone."""
+    fast = _common_lines(data)
+    if fast is None:
+        lines = _general_lines(data)
+        lines.lines_general = lines.nlines
+        return lines
     lines, odd, starts, ends = fast
     if odd.size:
-        if odd.size > lines.nlines // 2:  # mostly other shapes: the general path on the whole file
-            return general_parse(data)
+        if odd.size > lines.nlines // 2:  # mostly other shapes: the general path on the whole block
+            lines = _general_lines(data)
+            lines.lines_general = lines.nlines
+            return lines
         last_open = lines.unterminated_last and odd[-1] == lines.nlines - 1
         sub = b"\n".join([data[a:b] for a, b in zip(starts[odd].tolist(), ends[odd].tolist())])
         rest = _general_lines(sub if last_open else sub + b"\n")
         assert rest.nlines == odd.size, (rest.nlines, odd.size)
         lines.put(odd, rest)
-    res = _finish(lines)
-    res.lines_general = int(odd.size)
-    return res
+        lines.lines_general = int(odd.size)
+    return lines
 
 
 def general_parse(data: bytes) -> NmeaParse:
