@@ -12,7 +12,12 @@ same process, best of several repeats:
   first with ``str.rpartition``, pynmea2 1.19 cannot parse TAG blocks and does
   not verify their checksum; that split is included in its time).
 
-Prints lines/s of each and the ratios. Target: parse_nmea >= 10x pynmea2.
+The three alternate in rounds (each round: parse_nmea and ingest_file a few
+times, pynmea2 once) and each keeps its best time, on two clocks: wall
+(``perf_counter``) and CPU (``process_time``, this process only: on a shared,
+oversubscribed machine the wall clock also counts the time the process waited
+for a core). Prints lines/s of each and the ratios. Target (issue #14):
+ingest_file >= 10x pynmea2.
 """
 
 from __future__ import annotations
@@ -58,23 +63,28 @@ def synthetic_lines(minutes: float = 15.0, rate_hz: float = 10.0, seed: int = 0)
     return out
 
 
-def _best(fn, repeats: int) -> float:
-    best = float("inf")
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
+def _alternating(fns: dict, rounds: int, inner: dict) -> dict:
+    """Best (wall, cpu) seconds of each function, the functions alternating in ``rounds``
+    rounds, ``inner[name]`` calls per round."""
+    best = {k: [float("inf"), float("inf")] for k in fns}
+    for _ in range(rounds):
+        for k, fn in fns.items():
+            for _ in range(inner[k]):
+                w, c = time.perf_counter(), time.process_time()
+                fn()
+                w, c = time.perf_counter() - w, time.process_time() - c
+                best[k] = [min(best[k][0], w), min(best[k][1], c)]
     return best
 
 
 def main(quick: bool = False) -> list[dict]:
     """Print the throughputs and ratios and return them as bench.results figures
-    (quick: fewer repeats of the same file)."""
+    (quick: fewer rounds on the same file)."""
     import pynmea2
 
     from bench.results import figure, ratio
 
-    reps = (5, 3, 1) if quick else (20, 10, 3)
+    rounds = 3 if quick else 10
 
     lines = synthetic_lines()
     data = ("\r\n".join(lines) + "\r\n").encode("ascii")
@@ -82,36 +92,47 @@ def main(quick: bool = False) -> list[dict]:
 
     res = parse_nmea(data)
     assert res.lines_total == n and res.lines_bad == 0, (res.lines_total, res.lines_bad)
-    t_ours = _best(lambda: parse_nmea(data), reps[0])
+    assert res.lines_general == 0  # every line by the common path
 
     vessel = Vessel(id="bench", name="bench", hull_form="cargo", lpp_m=150.0, beam_m=21.4,
                     draught_m=8.6, block_coefficient=0.7, speed_kn=14.9, rudder_area_m2=26.0)
-    with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / "bench.nmea"
-        path.write_bytes(data)
-        ingest_file(path, vessel, TrialMeta())
-        t_stage = _best(lambda: ingest_file(path, vessel, TrialMeta()), reps[1])
-
     text_lines = data.decode("ascii").splitlines()
 
     def with_pynmea2():
         for ln in text_lines:
             pynmea2.parse(ln.rpartition("\\")[2], check=True)
 
-    t_ref = _best(with_pynmea2, reps[2])
-    ours, stage, ref = n / t_ours, n / t_stage, n / t_ref
-    print(f"synthetic trial: {n} lines ({len(data) / 1e6:.2f} MB), 15 min at 10 Hz, TAG blocks")
-    print(f"parse_nmea (vectorised, checksums) : {ours:12,.0f} lines/s  ({t_ours * 1e3:.1f} ms)")
-    print(f"ingest_file (whole stage)          : {stage:12,.0f} lines/s  ({t_stage * 1e3:.1f} ms)")
-    print(f"pynmea2.parse(check=True)          : {ref:12,.0f} lines/s  ({t_ref * 1e3:.1f} ms)")
-    print(f"ratio parse_nmea / pynmea2         : {ours / ref:12.1f} x")
-    print(f"ratio ingest_file / pynmea2        : {stage / ref:12.1f} x")
-    best = {"clock": "wall", "best_of": list(reps), "lines": n}
-    return [figure("ingest.parse_nmea", ours, "lines/s", **best),
-            figure("ingest.ingest_file", stage, "lines/s", **best),
-            figure("ingest.pynmea2", ref, "lines/s", **best),
-            ratio("ingest.parse_nmea_over_pynmea2", ours, ref, "ingest.pynmea2", "lines/s"),
-            ratio("ingest.ingest_file_over_pynmea2", stage, ref, "ingest.pynmea2", "lines/s")]
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "bench.nmea"
+        path.write_bytes(data)
+        ingest_file(path, vessel, TrialMeta())
+        best = _alternating({"parse_nmea": lambda: parse_nmea(data),
+                             "ingest_file": lambda: ingest_file(path, vessel, TrialMeta()),
+                             "pynmea2": with_pynmea2}, rounds,
+                            {"parse_nmea": 5, "ingest_file": 5, "pynmea2": 1})
+    print(f"synthetic trial: {n} lines ({len(data) / 1e6:.2f} MB), 15 min at 10 Hz, TAG blocks; "
+          f"{rounds} alternating rounds, best of each")
+    figures = []
+    meta = {"best_of_rounds": rounds, "lines": n}
+    for ci, clock in enumerate(("wall", "cpu")):
+        rates = {k: n / v[ci] for k, v in best.items()}
+        print(f"[{clock}] parse_nmea (vectorised, checksums) : {rates['parse_nmea']:12,.0f} lines/s  "
+              f"({best['parse_nmea'][ci] * 1e3:.1f} ms)")
+        print(f"[{clock}] ingest_file (whole stage)          : {rates['ingest_file']:12,.0f} lines/s  "
+              f"({best['ingest_file'][ci] * 1e3:.1f} ms)")
+        print(f"[{clock}] pynmea2.parse(check=True)          : {rates['pynmea2']:12,.0f} lines/s  "
+              f"({best['pynmea2'][ci] * 1e3:.1f} ms)")
+        print(f"[{clock}] ratio parse_nmea / pynmea2         : {rates['parse_nmea'] / rates['pynmea2']:12.1f} x")
+        print(f"[{clock}] ratio ingest_file / pynmea2        : {rates['ingest_file'] / rates['pynmea2']:12.1f} x")
+        sfx = "" if clock == "wall" else "_cpu"
+        figures += [figure(f"ingest.parse_nmea{sfx}", rates["parse_nmea"], "lines/s", clock=clock, **meta),
+                    figure(f"ingest.ingest_file{sfx}", rates["ingest_file"], "lines/s", clock=clock, **meta),
+                    figure(f"ingest.pynmea2{sfx}", rates["pynmea2"], "lines/s", clock=clock, **meta),
+                    ratio(f"ingest.parse_nmea_over_pynmea2{sfx}", rates["parse_nmea"], rates["pynmea2"],
+                          f"ingest.pynmea2{sfx}", "lines/s"),
+                    ratio(f"ingest.ingest_file_over_pynmea2{sfx}", rates["ingest_file"], rates["pynmea2"],
+                          f"ingest.pynmea2{sfx}", "lines/s")]
+    return figures
 
 
 if __name__ == "__main__":

@@ -1,16 +1,28 @@
 """Vectorised NMEA 0183 parser (NumPy over the whole file, no per-line Python loop).
 
-The file is one ``uint8`` array. Line bounds come from the CR and LF
-positions (any mix of CRLF, CR and LF gives the lines of the LF file); the
-``$``/``!``, ``*``, ``,`` and ``\\`` of every line are found with
-``np.searchsorted`` over the positions of those bytes; checksums are XORs of a
-running XOR over 64-bit words (the XOR of ``buf[a:b]`` is ``px(b) ^ px(a)``);
-all numeric fields of the file are decoded in one call, a 64-bit word per
-number for up to 8 characters (SWAR), a right-aligned byte matrix with one
-matrix-vector product beyond (exactly as ``float(text)`` would: an integer
-mantissa divided by a power of ten). ISO stamps are checked and decoded byte
-by byte (never through numpy's string conversion). A 28,800-line trial parses
-in about 20 ms on one core of the 2-core box (bench/bench_ingest.py).
+The file is parsed in blocks of about 256 KiB cut after a line end (lines are
+independent; a block's temporaries stay in the CPU cache). Line bounds come
+from the CR and LF positions (any mix of CRLF, CR and LF gives the lines of the
+LF file). Two paths give the same per-line arrays (:class:`_Lines`):
+
+* the common path (:func:`_common_lines`) for lines with one ``$`` (or ``!``)
+  and either no TAG block or the block ``\\c:<time>*hh\\`` right before the
+  ``$`` (the fleet simulator's TAG, ISO and bare formats, and most loggers):
+  one pass over the bytes finds the line ends, the ``$`` and the commas; the
+  ``*`` and the TAG delimiters are at fixed offsets from them, so nothing is
+  searched per line; both checksums of every line come from one
+  ``np.bitwise_xor.reduceat``; identical consecutive TAG stamps are decoded once;
+* the general path (:func:`_general_lines`, the parser before issue #14) for the
+  other lines, on a buffer of those lines alone: the ``$``/``!``, ``*``, ``,``
+  and ``\\`` of every line found with ``np.searchsorted``; checksums as XORs
+  of a running XOR over 64-bit words.
+
+:func:`general_parse` runs the general path on every line; tests/test_ingest_nmea_paths.py
+and the fuzz targets check that both give the same result. Numbers are decoded
+64 bits at a time (SWAR, :func:`parse_decimal`), exactly as ``float(text)``;
+ISO stamps are checked and decoded byte by byte (never through numpy's string
+conversion). A 28,800-line 15-minute 10 Hz trial parses in about 15 ms of CPU
+on the loaded 2-core box (bench/bench_ingest.py).
 
 Time per line, in order of precedence (docs/conventions.md §3):
 
