@@ -1,16 +1,28 @@
 """Vectorised NMEA 0183 parser (NumPy over the whole file, no per-line Python loop).
 
-The file is one ``uint8`` array. Line bounds come from the CR and LF
-positions (any mix of CRLF, CR and LF gives the lines of the LF file); the
-``$``/``!``, ``*``, ``,`` and ``\\`` of every line are found with
-``np.searchsorted`` over the positions of those bytes; checksums are XORs of a
-running XOR over 64-bit words (the XOR of ``buf[a:b]`` is ``px(b) ^ px(a)``);
-all numeric fields of the file are decoded in one call, a 64-bit word per
-number for up to 8 characters (SWAR), a right-aligned byte matrix with one
-matrix-vector product beyond (exactly as ``float(text)`` would: an integer
-mantissa divided by a power of ten). ISO stamps are checked and decoded byte
-by byte (never through numpy's string conversion). A 28,800-line trial parses
-in about 20 ms on one core of the 2-core box (bench/bench_ingest.py).
+The file is parsed in blocks of about 256 KiB cut after a line end (lines are
+independent; a block's temporaries stay in the CPU cache). Line bounds come
+from the CR and LF positions (any mix of CRLF, CR and LF gives the lines of the
+LF file). Two paths give the same per-line arrays (:class:`_Lines`):
+
+* the common path (:func:`_common_lines`) for lines with one ``$`` (or ``!``)
+  and either no TAG block or the block ``\\c:<time>*hh\\`` right before the
+  ``$`` (the fleet simulator's TAG, ISO and bare formats, and most loggers):
+  one pass over the bytes finds the line ends, the ``$`` and the commas; the
+  ``*`` and the TAG delimiters are at fixed offsets from them, so nothing is
+  searched per line; both checksums of every line come from one
+  ``np.bitwise_xor.reduceat``; identical consecutive TAG stamps are decoded once;
+* the general path (:func:`_general_lines`, the parser before issue #14) for the
+  other lines, on a buffer of those lines alone: the ``$``/``!``, ``*``, ``,``
+  and ``\\`` of every line found with ``np.searchsorted``; checksums as XORs
+  of a running XOR over 64-bit words.
+
+:func:`general_parse` runs the general path on every line; tests/test_ingest_nmea_paths.py
+and the fuzz targets check that both give the same result. Numbers are decoded
+64 bits at a time (SWAR, :func:`parse_decimal`), exactly as ``float(text)``;
+ISO stamps are checked and decoded byte by byte (never through numpy's string
+conversion). A 28,800-line 15-minute 10 Hz trial parses in about 15 ms of CPU
+on the loaded 2-core box (bench/bench_ingest.py).
 
 Time per line, in order of precedence (docs/conventions.md §3):
 
@@ -57,6 +69,60 @@ _FIELDS = {"HDT": ((1,), ()), "THS": ((1,), (2,)), "ROT": ((1,), (2,)), "RSA": (
            "GGA": ((2, 4, 6), (3, 5)), "ZDA": ((1, 2, 3, 4), ())}
 
 
+_TYPE_INDEX = {s: k for k, s in enumerate(SENTENCES)}
+# the column of each field in the per-line arrays of _Lines (numbers and letters apart)
+_NUM_SLOT = {(s, j): k for s, (nums, _) in _FIELDS.items() for k, j in enumerate(nums)}
+_LET_SLOT = {(s, j): k for s, (_, lets) in _FIELDS.items() for k, j in enumerate(lets)}
+_NUM_SLOTS = max(len(nums) for nums, _ in _FIELDS.values())
+_LET_SLOTS = max(len(lets) for _, lets in _FIELDS.values())
+
+
+@dataclass
+class _Lines:
+    """Per-line results of a parser path, one entry per non-empty line.
+
+    ``checksum_ok``: sentence (and TAG block) checksums valid (``~checksum_ok`` are the bad
+    lines); ``tcode``: index in SENTENCES of a valid line of a used type, else -1;
+    ``tag_row``/``iso_row``: a valid line stamped by a TAG block / an ISO prefix;
+    ``line_time`` [s since 1970]: that stamp (NaN when none or invalid); ``num``/``let``: the
+    numeric fields [as logged] and first letters (byte, 0 when empty) of the used fields,
+    in the columns _NUM_SLOT / _LET_SLOT.
+    """
+
+    nlines: int
+    unterminated_last: bool
+    checksum_ok: np.ndarray
+    tcode: np.ndarray
+    tag_row: np.ndarray
+    iso_row: np.ndarray
+    line_time: np.ndarray
+    num: np.ndarray
+    let: np.ndarray
+    lines_general: int = 0  # lines by the general path
+
+    _ARRAYS = ("checksum_ok", "tcode", "tag_row", "iso_row", "line_time", "num", "let")
+
+    @classmethod
+    def concat(cls, parts: list[_Lines]) -> _Lines:
+        """The lines of consecutive blocks as one."""
+        out = cls(sum(p.nlines for p in parts), parts[-1].unterminated_last,
+                  *[np.concatenate([getattr(p, k) for p in parts]) for k in cls._ARRAYS])
+        out.lines_general = sum(p.lines_general for p in parts)
+        return out
+
+    @classmethod
+    def empty(cls, nlines: int, unterminated_last: bool) -> _Lines:
+        return cls(nlines, unterminated_last, np.zeros(nlines, dtype=bool),
+                   np.full(nlines, -1, dtype=np.int8), np.zeros(nlines, dtype=bool),
+                   np.zeros(nlines, dtype=bool), np.full(nlines, np.nan),
+                   np.full((nlines, _NUM_SLOTS), np.nan), np.zeros((nlines, _LET_SLOTS), dtype=np.uint8))
+
+    def put(self, idx: np.ndarray, other: _Lines) -> None:
+        """Set the lines ``idx`` from ``other`` (its lines in order)."""
+        for name in self._ARRAYS:
+            getattr(self, name)[idx] = getattr(other, name)
+
+
 @dataclass
 class NmeaParse:
     """Result of :func:`parse_nmea`.
@@ -83,6 +149,7 @@ class NmeaParse:
     time_source: str | None  # "tag" | "iso" | "rmc" | None
     sentences: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
+    lines_general: int = 0  # lines parsed by the general path (not of a common shape)
 
 
 # ----------------------------------------------------------------------------- low level
@@ -174,71 +241,85 @@ def _eight_digits(words: np.ndarray) -> np.ndarray:
     return (words & np.uint64(0xFFFFFFFF)).astype(np.int64)
 
 
+_KEEP = np.array([~((1 << (8 * (8 - c))) - 1) & 0xFFFFFFFFFFFFFFFF for c in range(9)], dtype=np.uint64)
+_KEEP[0] = 0  # the c highest bytes of a word (the last c characters of a text ending at the word's end)
+_LEFT = np.array([(1 << (8 * c)) - 1 for c in range(8)] + [0], dtype=np.uint64)  # bytes left of column c
+_NFRAC = np.array([7 - c for c in range(8)] + [0], dtype=np.int64)  # digits right of column c
+_DOT = np.array([1] * 8 + [0], dtype=np.int64)  # a dot at column c (8: no dot)
+
+
+def _word_digits(v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(valid, digit value, dot column 0..7 or 8) of words whose bytes are ``text ^ '0'``.
+
+    Valid: every byte a digit (0..9) but at most one dot (0x1E). The value is that of
+    the digits with the dot taken out (the bytes left of the dot move one byte up: a
+    leading zero), by :func:`_eight_digits`.
+    """
+    dot = (((v & _B7F) + _B76) | v) & _B80  # 0x80 in the bytes >= 10: valid when only a dot
+    ff = (dot >> np.uint64(7)) * np.uint64(0xFF)  # 0xFF in those bytes
+    digits = v ^ (ff & _B1E)  # a dot byte to 0, any other of those bytes to non-zero
+    valid = ((digits & ff) == 0) & (np.bitwise_count(dot) <= 1)
+    col = np.bitwise_count((dot - np.uint64(1)) & ~dot) >> 3  # 8 when there is no dot
+    left = _LEFT[col]
+    return valid, _eight_digits(((digits & left) << np.uint64(8)) | (digits & ~left)), col
+
+
 def parse_decimal(buf: np.ndarray, a: np.ndarray, b: np.ndarray, max_width: int = 17) -> np.ndarray:
     """Decode the decimal numbers ``buf[a:b]`` (vectorised), NaN when empty or not a number.
 
     Accepts an optional sign, up to 15 digits and at most one dot (the NMEA
-    number syntax); the value equals ``float(text)`` bit for bit. Numbers of
-    up to 8 characters (headings, rates, rudder angles, speeds: nearly every
-    NMEA field) are decoded a 64-bit word at a time (SWAR): each number is
-    one unaligned little-endian read ending at ``b``, with '0' put before it;
-    ``x ^ '0'`` turns digit bytes into 0..9, byte masks flag the other bytes,
-    the dot and the sign; the digits left of the dot move one byte up (the
-    dot's column taken out) and :func:`_eight_digits` gives the integer
-    mantissa, divided by a power of ten. Longer numbers take
-    :func:`_parse_decimal_matrix`.
+    number syntax); the value equals ``float(text)`` bit for bit. Numbers of up
+    to 16 characters after the sign (headings, rates, rudder angles, speeds,
+    positions, TAG times: every NMEA field) are decoded 64 bits at a time
+    (SWAR): a leading sign moves the start by one; each number is one or two
+    unaligned little-endian reads ending at ``b``; ``x ^ '0'`` turns digit
+    bytes into 0..9 (the bytes before the number masked to 0, a leading zero);
+    byte masks flag the other bytes and the dot (:func:`_word_digits`); the
+    digits left of the dot move one byte up (the dot's column taken out) and
+    :func:`_eight_digits` gives the integer mantissa, divided by a power of ten
+    (exact below 2**53, so correctly rounded as ``float(text)``). Longer numbers
+    take :func:`_parse_decimal_matrix`.
     """
     a = np.asarray(a, dtype=np.int64)
     b = np.asarray(b, dtype=np.int64)
     n = a.size
     if n == 0:
         return np.full(0, np.nan)
-    length = b - a
     src = np.ascontiguousarray(buf, dtype=np.uint8)
-    if src.size < 16:
-        return _parse_decimal_matrix(src, a, b, max_width)
-    empty = length <= 0
-    if empty.mean() > 0.1:  # many empty fields (e.g. an unused RSA port sensor): NaN without decoding
-        out = np.full(n, np.nan)
-        out[~empty] = parse_decimal(src, a[~empty], b[~empty], max_width)
-        return out
-    long = length > 8
-    if long.any():  # the longer numbers by the byte matrix, the others by words
-        out = np.empty(n)
+    if src.size < 16 or int(b.min()) < 16:  # numbers near the buffer start: a copy with zeros in front
+        src = np.concatenate((np.zeros(16, dtype=np.uint8), src, np.zeros(8, dtype=np.uint8)))
+        a, b = a + 16, b + 16
+    first = src[np.clip(a, 0, src.size - 1)]
+    signed = ((first == 45) | (first == 43)) & (b > a)
+    a1 = a + signed
+    length = b - a1
+    out = np.full(n, np.nan)
+    long = length > 16
+    if long.any():
         out[long] = _parse_decimal_matrix(src, a[long], b[long], max_width)
-        if not long.all():
-            out[~long] = parse_decimal(src, a[~long], b[~long], max_width)
-        return out
-    if n > _CHUNK:  # blocks whose temporaries stay in the CPU cache
-        return np.concatenate([parse_decimal(src, a[i:i + _CHUNK], b[i:i + _CHUNK], max_width)
-                               for i in range(0, n, _CHUNK)])
-    start = b - 8
-    if int(start.min()) < 0:  # numbers near the buffer start: read from a copy with zeros in front
-        src = np.concatenate((np.zeros(8, dtype=np.uint8), src))
-        start = start + 8
-    lead = np.maximum(8 - length, 0)  # first column of each number
-    w = _words_at(src, start)
-    outside = _LOW[lead]
-    v = ((w & ~outside) | (_B30 & outside)) ^ _B30  # digits 0..9, '.' 0x1E, '-' 0x1D, '+' 0x1B
-    nondig = (((v & _B7F) + _B76) | v) & _B80  # 0x80 in the bytes >= 10
-    dot = _zero_bytes(v ^ _B1E)
-    minus = _zero_bytes(v ^ _B1D)
-    sign = minus | _zero_bytes(v ^ _B1B)
-    nnd = np.bitwise_count(nondig)
-    ndots = np.bitwise_count(dot)
-    nsign = np.bitwise_count(sign)
-    dotcol = np.where(dot != 0, _byte_col(dot), -1)
-    digits = v & ~((nondig >> np.uint64(7)) * np.uint64(0xFF))
-    left = _LOW[np.maximum(dotcol, 0)]  # the bytes left of the dot move one byte up
-    mant = _eight_digits(((digits & left) << np.uint64(8)) | (digits & ~left))
-    nfrac = np.where(dotcol >= 0, 7 - dotcol, 0)
-    ndig = length - ndots - nsign
-    ok = ((length > 0) & (nnd == ndots + nsign) & (ndots <= 1) & (ndig >= 1)
-          & ((nsign == 0) | ((nsign == 1) & (_byte_col(sign) == lead))))
-    val = mant.astype(np.float64) / _POW10_F[nfrac]
-    val = np.where(minus != 0, -val, val)
-    val[~ok] = np.nan
-    return val
+    short = length <= 8
+    for rows, wide in ((np.flatnonzero(short & (length > 0)), False),
+                       (np.flatnonzero(~short & ~long), True)):
+        if not rows.size:
+            continue
+        for k in range(0, rows.size, _CHUNK):  # blocks whose temporaries stay in the CPU cache
+            r = rows[k:k + _CHUNK]
+            ln, bb = length[r], b[r]
+            lo = (_words_at(src, bb - 8) ^ _B30) & _KEEP[np.minimum(ln, 8)]
+            ok, mant, col = _word_digits(lo)
+            nfrac = _NFRAC[col]
+            if wide:
+                hi = (_words_at(src, bb - 16) ^ _B30) & _KEEP[ln - 8]
+                ok_hi, mant_hi, col_hi = _word_digits(hi)
+                ok &= ok_hi & ((col == 8) | (col_hi == 8))
+                mant = mant_hi * 10 ** (8 - _DOT[col]) + mant
+                nfrac = nfrac + np.where(col_hi < 8, _NFRAC[col_hi] + 8 - _DOT[col], 0)
+                ok &= ln - _DOT[col] - _DOT[col_hi] <= 15
+            ok &= ln > _DOT[col]  # a digit at least
+            val = mant.astype(np.float64) / _POW10_F[nfrac]
+            val[~ok] = np.nan
+            out[r] = val
+    return np.where(first == 45, -out, out)
 
 
 def _parse_decimal_matrix(buf: np.ndarray, a: np.ndarray, b: np.ndarray, max_width: int = 17) -> np.ndarray:
@@ -443,6 +524,250 @@ def parse_nmea(data: bytes) -> NmeaParse:
     Returns an :class:`NmeaParse` with per-sentence arrays and line counts; the
     ``time_s`` of every sentence is set from TAG blocks, ISO prefixes or the
     RMC/ZDA fixes (``time_source`` says which; None when there is none).
+
+    Lines of the common shapes (:func:`_common_lines`) take the direct path;
+    the other lines (a TAG block with more than ``c:``, an ``!`` sentence, a stray
+    ``$`` or ``*``, a tab, a cut line) are parsed by :func:`_general_lines` on a
+    buffer of those lines alone. Both give the same per-line arrays (tests/test_ingest_nmea.py
+    checks the two on every test input).
+    """
+    blocks = [_block_lines(data[a:b]) for a, b in _blocks(data)]
+    if not blocks:
+        return general_parse(data)
+    lines = blocks[0] if len(blocks) == 1 else _Lines.concat(blocks)
+    res = _finish(lines)
+    res.lines_general = lines.lines_general
+    return res
+
+
+BLOCK_BYTES = 1 << 18  # about 6000 lines: the temporaries of a block stay in the CPU cache
+
+
+def _blocks(data: bytes) -> list[tuple[int, int]]:
+    """Bounds of blocks of about BLOCK_BYTES that end right after a CR or LF (lines are
+    independent of each other, so the blocks are parsed one by one)."""
+    out, a, n = [], 0, len(data)
+    while a < n:
+        b = a + BLOCK_BYTES
+        if b >= n:
+            out.append((a, n))
+            break
+        cut = max(data.rfind(b"\n", a, b), data.rfind(b"\r", a, b))
+        if cut < 0:  # no line end in the block: up to the next one
+            nxt = [k for k in (data.find(b"\n", b), data.find(b"\r", b)) if k >= 0]
+            cut = min(nxt) if nxt else n - 1
+        out.append((a, cut + 1))
+        a = cut + 1
+    return out
+
+
+def _block_lines(data: bytes) -> _Lines:
+    """The per-line arrays of a block: its common lines by :func:`_common_lines`, the others
+    by :func:`_general_lines` on a buffer of those lines alone."""
+    fast = _common_lines(data)
+    if fast is None:
+        lines = _general_lines(data)
+        lines.lines_general = lines.nlines
+        return lines
+    lines, odd, starts, ends = fast
+    if odd.size:
+        if odd.size > lines.nlines // 2:  # mostly other shapes: the general path on the whole block
+            lines = _general_lines(data)
+            lines.lines_general = lines.nlines
+            return lines
+        last_open = lines.unterminated_last and odd[-1] == lines.nlines - 1
+        sub = b"\n".join([data[a:b] for a, b in zip(starts[odd].tolist(), ends[odd].tolist())])
+        rest = _general_lines(sub if last_open else sub + b"\n")
+        assert rest.nlines == odd.size, (rest.nlines, odd.size)
+        lines.put(odd, rest)
+        lines.lines_general = int(odd.size)
+    return lines
+
+
+def general_parse(data: bytes) -> NmeaParse:
+    """:func:`parse_nmea` by the general path alone (every line searched; the reference the
+    common path is tested against)."""
+    lines = _general_lines(data)
+    res = _finish(lines)
+    res.lines_general = lines.nlines
+    return res
+
+
+def _common_lines(data: bytes) -> tuple[_Lines, np.ndarray, np.ndarray, np.ndarray] | None:
+    """The per-line arrays of the lines of the common shapes, and the indices of the others.
+
+    A line of a common shape has one ``$`` (or ``!``) and, when it starts with a TAG
+    block, the block is ``\\\\c:<number>*hh\\\\`` right before the ``$``
+    (``[<ISO time> ]$...`` and bare ``$...`` lines have no other condition). The
+    ``$``, the ``*`` (3 bytes before the end), the TAG block's ``*`` and ``\\\\`` are then
+    at known offsets, so no search is needed: the line ends (CR, LF), the ``$`` and the
+    commas are each found by one pass over the file. Every other line (no or two ``$``,
+    a TAG block with more fields, a TAG time that is no number) is left to
+    :func:`_general_lines`. Returns (lines, odd line indices, line starts, line ends),
+    or None when no line is of a common shape.
+    """
+    n = len(data)
+    buf = np.frombuffer(data + bytes(32), dtype=np.uint8)  # zeros after the end for the word reads
+    raw = buf[:n]
+    # one pass for the line ends, the "$"/"!" and the commas (the positions of the three, sorted)
+    mask = raw <= _CR
+    mask |= raw == _COMMA
+    mask |= raw == _DOLLAR
+    if b"!" in data:
+        mask |= raw == _BANG
+    pos = np.flatnonzero(mask)
+    kind = raw[pos]
+    cpos = pos[kind == _COMMA]
+    dpos = pos[(kind == _DOLLAR) | (kind == _BANG)]
+    nl = pos[(kind == _NL) | (kind == _CR)]
+    starts = np.concatenate(([0], nl + 1))
+    ends = np.concatenate((nl, [n]))
+    keep = ends > starts
+    starts, ends = starts[keep], ends[keep]
+    nlines = starts.size
+    if nlines == 0:
+        return None
+    if dpos.size == nlines and bool(((dpos >= starts) & (dpos < ends)).all()):
+        rows = np.arange(nlines)  # one "$" in every line: the usual case
+        sidx = dpos
+    else:  # the lines with exactly one "$"
+        line = np.searchsorted(starts, dpos, side="right") - 1
+        inside = (line >= 0) & (dpos < ends[np.maximum(line, 0)])
+        line, dpos = line[inside], dpos[inside]
+        count = np.bincount(line, minlength=nlines)
+        one = count[line] == 1
+        rows, sidx = line[one], dpos[one]
+    s, e = starts[rows], ends[rows]
+    star = e - 3
+    tagged = buf[s] == _BSLASH
+    # TAG block "\c:<number>*hh\" right before the "$"; the number is checked by its decode
+    tstar = sidx - 4
+    simple_tag = (tagged & (buf[np.maximum(sidx - 1, 0)] == _BSLASH) & (buf[np.maximum(tstar, 0)] == _STAR)
+                  & (buf[s + 1] == ord("c")) & (buf[s + 2] == ord(":")) & (tstar > s + 3))
+    tag_k = np.flatnonzero(simple_tag)
+    tval = _tag_times(buf, s[tag_k] + 3, tstar[tag_k])
+    good_tag = np.isfinite(tval)
+    common = ~tagged
+    common[tag_k[good_tag]] = True
+    is_odd = np.ones(nlines, dtype=bool)
+    is_odd[rows[common]] = False
+    keep_k = np.flatnonzero(common)
+    rows, sidx, s, e, star, tagged = rows[keep_k], sidx[keep_k], s[keep_k], e[keep_k], star[keep_k], tagged[keep_k]
+    tk = np.flatnonzero(tagged)
+    sum_s, sum_t = _segment_xor(buf, n, sidx + 1, star, s[tk] + 1, sidx[tk] - 4, tk)
+    chk = (star > sidx) & (buf[star] == _STAR) & (sum_s == _hex2(buf, star + 1))
+    chk[tk] &= sum_t == _hex2(buf, sidx[tk] - 3)
+    sw = _words_at(buf, sidx)  # "$" t t s s s "," ...: the 3 type letters are bytes 3..5
+    addr = (((sw >> np.uint64(48)) & np.uint64(0xFF)) == _COMMA) | (star == sidx + 6)
+    valid = chk & addr
+    code = (((sw >> np.uint64(24)) & np.uint64(0xFF)) << np.uint64(16)
+            | ((sw >> np.uint64(32)) & np.uint64(0xFF)) << np.uint64(8)
+            | ((sw >> np.uint64(40)) & np.uint64(0xFF))).astype(np.int64)
+    out = _Lines.empty(nlines, data[-1] not in (_NL, _CR))
+    out.checksum_ok[rows] = chk
+    # time stamps: TAG (decoded above), ISO before the "$"
+    tv = valid[tk]
+    trows = rows[tk[tv]]
+    out.line_time[trows] = tval[good_tag][tv]
+    out.tag_row[trows] = True
+    iso = np.flatnonzero(valid & ~tagged & (sidx > s))
+    if iso.size:
+        a, b = s[iso], sidx[iso]
+        for _ in range(4):  # the blanks between the stamp and the sentence
+            blank = (buf[b - 1] == 32) | (buf[b - 1] == 9)
+            b = b - (blank & (b > a))
+        out.line_time[rows[iso]] = _iso_seconds(buf, a, b)
+        out.iso_row[rows[iso]] = True
+    # the used fields of the used sentence types: all numbers in one decode
+    cpos = np.concatenate((cpos, [n + 1] * 12))  # past the last comma: beyond every "*"
+    vcode = np.where(valid, code, -1)
+    parts = {True: [], False: []}  # (line rows, field columns, starts, ends) of the numbers / letters
+    for name, (nums, lets) in _FIELDS.items():
+        sel = np.flatnonzero(vcode == _CODES[name])
+        if not sel.size:
+            continue
+        r = rows[sel]
+        out.tcode[r] = _TYPE_INDEX[name]
+        k0 = np.searchsorted(cpos, sidx[sel])  # the first comma of the sentence
+        c = cpos[k0[:, None] + np.arange(max(nums + lets) + 1)]  # its commas, one row per line
+        st = star[sel, None]
+        for is_num, js, slot in ((True, nums, _NUM_SLOT), (False, lets, _LET_SLOT)):
+            if js:
+                j = np.array(js)
+                # field j: after comma j, up to the next comma or the "*"; absent (b < a) beyond the "*"
+                parts[is_num].append((r, np.array([slot[(name, x)] for x in js]), c[:, j - 1] + 1,
+                                      np.minimum(c[:, j], st)))
+    for is_num, p in parts.items():
+        if not p:
+            continue
+        r = np.concatenate([np.repeat(x[0], x[1].size) for x in p])
+        col = np.concatenate([np.tile(x[1], x[0].size) for x in p])
+        a = np.concatenate([x[2].ravel() for x in p])
+        b = np.concatenate([x[3].ravel() for x in p])
+        if is_num:
+            out.num[r, col] = parse_decimal(buf, a, b)
+        else:
+            out.let[r, col] = np.where(b > a, buf[np.minimum(a, n)], 0)
+    return out, np.flatnonzero(is_odd), starts, ends
+
+
+def _segment_xor(buf: np.ndarray, n: int, a: np.ndarray, b: np.ndarray, ta: np.ndarray, tb: np.ndarray,
+                 tk: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """XOR of the bytes ``buf[a:b]`` of every line and of ``buf[ta:tb]`` of the lines ``tk``
+    (the sentence and TAG block checksums), by one ``np.bitwise_xor.reduceat``.
+
+    The segments are in file order (``ta < tb < a`` in a line, lines in order); a line
+    without a TAG segment gets the empty one ``[a, a)``. An empty segment is 0; -2 (no
+    checksum) where ``b < a``.
+    """
+    t0 = a.copy()
+    t1 = a.copy()
+    t0[tk] = ta
+    t1[tk] = tb
+    idx = np.column_stack((t0, t1, a, b)).ravel()
+    if idx.size and (int(idx.min()) < 0 or int(idx.max()) >= n):
+        idx = np.clip(idx, 0, n - 1)
+    x = np.bitwise_xor.reduceat(buf[:n], idx).astype(np.int64)
+    sums = np.where(b > a, x[2::4], np.where(b == a, 0, -2))
+    tsums = np.where(tb > ta, x[0::4][tk], np.where(tb == ta, 0, -2))
+    return sums, tsums
+
+
+def _tag_times(buf: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """TAG block times ``buf[a:b]`` [s since 1970] (unix s, or ms above 1e11), NaN when no number.
+
+    Consecutive lines of one sample carry the same stamp: a text equal to the one before
+    (same length, same 16 bytes) takes its value without a decode.
+    """
+    if a.size == 0:
+        return np.full(0, np.nan)
+    length = b - a
+    lo = _words_at(buf, a)  # the first 8 and the next 8 characters, masked to the text
+    hi = _words_at(buf, a + 8)
+    lo &= _LOW[np.clip(length, 0, 8)]
+    hi &= _LOW[np.clip(length - 8, 0, 8)]
+    same = np.zeros(a.size, dtype=bool)
+    same[1:] = (lo[1:] == lo[:-1]) & (hi[1:] == hi[:-1]) & (length[1:] == length[:-1]) & (length[1:] <= 16)
+    new = np.flatnonzero(~same)
+    a, b = a[new], b[new]
+    # both decoders are exact; the byte matrix is the faster one for integers (unix ms)
+    if (length[new] <= 15).all() and not (buf[np.maximum(b - 4, 0)] == ord(".")).any():
+        val = _parse_decimal_matrix(buf, a, b)
+    else:
+        val = parse_decimal(buf, a, b)
+    val = np.where(val > 1e11, val / 1000.0, val)
+    return val[np.cumsum(~same) - 1]
+
+
+# ----------------------------------------------------------------------------- the general path
+
+# ----------------------------------------------------------------------------- the parser
+
+def _general_lines(data: bytes) -> _Lines:
+    """The per-line arrays of any NMEA text (the general path: every line shape).
+
+    ``$``/``!``, ``*``, ``,`` and ``\\`` of every line are found by ``np.searchsorted``
+    over their positions in the whole file; lines are independent of each other.
     """
     raw = np.frombuffer(data, dtype=np.uint8)
     n = raw.size
@@ -486,9 +811,6 @@ def parse_nmea(data: bytes) -> NmeaParse:
     tag_ok &= (_hex2(buf, tag_star + 1) == tag_calc)
     ok &= ~tagged | tag_ok
 
-    bad = ~ok
-    truncated_last = bool(unterminated_last and nlines and bad[-1])
-    lines_bad = int(bad.sum()) - int(truncated_last)
 
     # -- sentence type (3 letters after a 2-letter talker), and its first comma
     code = np.zeros(nlines, dtype=np.int64)
@@ -553,20 +875,45 @@ def parse_nmea(data: bytes) -> NmeaParse:
     values[is_num] = parse_decimal(buf, fa[is_num], fb[is_num])
     letters = np.where(fb > fa, _byte_at(buf, fa), 0)
     offsets = np.concatenate(([0], np.cumsum(sizes)))
-    decoded = {(name, j): (values[o0:o1], letters[o0:o1])
-               for (name, j, _), o0, o1 in zip(keys, offsets[:-1], offsets[1:])}
+
+    out = _Lines.empty(nlines, unterminated_last)
+    out.checksum_ok = checksum_ok
+    out.tag_row[tag_rows] = True
+    out.iso_row[iso_rows] = True
+    out.line_time = line_time
+    for (name, j, isn), o0, o1 in zip(keys, offsets[:-1], offsets[1:]):
+        rows = type_rows[name]
+        out.tcode[rows] = _TYPE_INDEX[name]
+        if isn:
+            out.num[rows, _NUM_SLOT[(name, j)]] = values[o0:o1]
+        else:
+            out.let[rows, _LET_SLOT[(name, j)]] = letters[o0:o1]
+    return out
+
+
+def _finish(lines: _Lines) -> NmeaParse:
+    """The :class:`NmeaParse` of the per-line arrays (both paths end here)."""
+    nlines = lines.nlines
+    bad = ~lines.checksum_ok
+    truncated_last = bool(lines.unterminated_last and nlines and bad[-1])
+    lines_bad = int(bad.sum()) - int(truncated_last)
+    line_time = lines.line_time
+    tag_rows = np.flatnonzero(lines.tag_row)
+    iso_rows = np.flatnonzero(lines.iso_row)
+    ok = lines.tcode >= 0
+    order = np.argsort(lines.tcode, kind="stable")
+    bounds = np.searchsorted(lines.tcode[order], np.arange(-1, len(SENTENCES) + 1))
+    type_rows = {name: order[bounds[k + 1]:bounds[k + 2]] for k, name in enumerate(SENTENCES)}
 
     sentences: dict[str, dict[str, np.ndarray]] = {}
-    known = np.zeros(nlines, dtype=bool)
     for name in _CODES:
         rows = type_rows[name]
-        known[rows] = True
 
-        def num(j, name=name):
-            return decoded[(name, j)][0]
+        def num(j, name=name, rows=rows):
+            return lines.num[rows, _NUM_SLOT[(name, j)]]
 
-        def letter(j, name=name):
-            return decoded[(name, j)][1]
+        def letter(j, name=name, rows=rows):
+            return lines.let[rows, _LET_SLOT[(name, j)]]
 
         d: dict[str, np.ndarray] = {"line": rows, "time_s": line_time[rows]}
         if name in ("HDT", "THS"):
@@ -622,7 +969,7 @@ def parse_nmea(data: bytes) -> NmeaParse:
             d["fix_s"] = np.where(date_ok, days * 86400.0 + tod, np.nan)
         sentences[name] = d
 
-    lines_other = int((checksum_ok & ~known).sum())
+    lines_other = int((lines.checksum_ok & ~ok).sum())
     result = NmeaParse(lines_total=nlines, lines_bad=lines_bad, lines_other=lines_other,
                        truncated_last=truncated_last, time_source=None, sentences=sentences)
     n_tag = int(np.isfinite(line_time[tag_rows]).sum()) if tag_rows.size else 0
