@@ -1,14 +1,13 @@
 """The fleet report: one self-contained HTML page (``OUT/report/index.html``) that a fleet
 superintendent reads without SQL.
 
-Three layers, like the rest of the pipeline:
+Three modules, one role each:
 
-* reading: plain SQL on a read-only DuckDB connection (``load_report_data``); every join of
-  per-trial tables is on both ``vessel_id`` and ``trial_id`` (either may be the key);
-* figures: pure functions, data in, an inline ``<svg>`` string out (matplotlib's SVG backend,
-  text as paths, so the page needs no font, no script and no network; docs/report.md says why);
-* HTML: small functions that assemble escaped text (``html.escape`` on every value) and the
-  figures; ``write_report(out_dir)`` is the entry point (temp file + rename).
+* ``fleet_data``: reading, plain SQL on a read-only DuckDB connection (``load_report_data``);
+* ``fleet_figures``: pure functions, data in, an inline ``<svg>`` string out;
+* this module: the page, small functions that assemble escaped text (``html.escape`` on every
+  value) and the figures; ``write_report(out_dir)`` is the entry point (temp file + rename),
+  ``report_command`` the Typer command.
 
 Sections (by id): ``overview``, ``checks``, ``rejected``, ``kt-hull-form``, ``kt-dates``, ``imo``,
 ``j-ranking``, ``model-gaps``, ``traces``.
@@ -17,14 +16,8 @@ Sections (by id): ``overview``, ``checks``, ``rejected``, ``kt-hull-form``, ``kt
 from __future__ import annotations
 
 import html
-import io
-import json
-import math
 import numbers
 import os
-import re
-from dataclasses import dataclass, field
-from datetime import datetime, timezone
 from pathlib import Path
 
 import duckdb
@@ -33,7 +26,11 @@ import pandas as pd
 import typer
 
 from seatrial.atomic import write_text_atomic
-from seatrial.store.db import DB_NAME
+from seatrial.report import fleet_figures
+from seatrial.report.fleet_data import LOADING_COLUMNS, UNKNOWN_LOADING, ReportData, is_missing, load_report_data
+
+__all__ = ["LOADING_COLUMNS", "SECTIONS", "UNKNOWN_LOADING", "ReportData", "load_report_data", "render_html",
+           "report_command", "write_report"]
 
 REPORT_DIR = "report"
 REPORT_NAME = "index.html"
@@ -49,378 +46,13 @@ SECTIONS = [
     ("model-gaps", "Model-gap chains"),
     ("traces", "Traces"),
 ]
-UNKNOWN_LOADING = "unknown"
-# the sidecar's loading condition, under the column name another module may give it
-LOADING_COLUMNS = ("loading", "loading_condition")
-
-
-# --------------------------------------------------------------------------- reading
-
-
-@dataclass
-class ReportData:
-    """Everything the report shows, as plain DataFrames and dicts (no connection)."""
-
-    out_dir: Path
-    generated_utc: str
-    vessels: pd.DataFrame
-    trials: pd.DataFrame
-    file_counts: pd.DataFrame
-    rejected: pd.DataFrame
-    checks: list = field(default_factory=list)            # seatrial.store.checks.CheckResult
-    last_run: dict | None = None                          # from the runs table or run_summary.json
-    last_run_source: str = ""
-    kt: pd.DataFrame = None                               # output_error estimates per zigzag trial
-    loading_column: str | None = None                     # trials column of the loading condition
-    imo: pd.DataFrame = None
-    criterion: pd.DataFrame = None
-    gaps: pd.DataFrame = None
-    narratives: dict = field(default_factory=dict)
-    traces: pd.DataFrame = None
-
-
-def _columns(con, table: str) -> list[str]:
-    return [r[0] for r in con.execute(
-        "SELECT column_name FROM information_schema.columns WHERE table_name = ? ORDER BY ordinal_position",
-        [table]).fetchall()]
-
-
-def _has_table(con, table: str) -> bool:
-    return bool(con.execute("SELECT count(*) FROM information_schema.tables WHERE table_name = ?",
-                            [table]).fetchone()[0])
-
-
-def _last_run(con, out_dir: Path) -> tuple[dict | None, str]:
-    """The last run's counts: the ``runs`` table when it exists (its newest row), else
-    ``OUT/run_summary.json``; (None, '') when neither is there."""
-    if _has_table(con, "runs"):
-        cols = _columns(con, "runs")
-        order = next((c for c in ("finished_at", "ended_at", "started_at", "start_time", "run_id") if c in cols), None)
-        sql = f'SELECT * FROM runs ORDER BY "{order}" DESC LIMIT 1' if order else "SELECT * FROM runs LIMIT 1"
-        df = con.execute(sql).df()
-        if len(df):
-            row = df.iloc[0].to_dict()
-            return {k: v for k, v in row.items() if not _is_missing(v)}, "runs table"
-    path = Path(out_dir) / "run_summary.json"
-    if path.is_file():
-        try:
-            s = json.loads(path.read_text())
-        except (OSError, ValueError):
-            return None, ""
-        keep = ("archive", "files_seen", "ingested", "rejected", "unchanged", "missing", "vessels_analysed",
-                "stale_lock_recovered")
-        row = {k: s[k] for k in keep if k in s}
-        if "vessels_analysed" in row:
-            row["vessels_analysed"] = len(row["vessels_analysed"])
-        if "total" in s.get("timings", {}):
-            row["duration_s"] = round(float(s["timings"]["total"]), 1)
-        row["warnings"] = len(s.get("warnings", []))
-        row["failed_checks"] = len(s.get("failed_checks", []))
-        return row, "run_summary.json"
-    return None, ""
-
-
-def _is_missing(v) -> bool:
-    """NULL as DuckDB's DataFrames give it: None, NaN, pd.NA (nullable columns), NaT."""
-    if v is None or v is pd.NA or v is pd.NaT:
-        return True
-    return isinstance(v, float) and math.isnan(v)
-
-
-def load_report_data(out_dir: Path) -> ReportData:
-    """Read everything the report needs from ``OUT/fleet.duckdb`` (read-only) and
-    ``OUT/run_summary.json``. Raises FileNotFoundError when there is no database."""
-    from seatrial.store.checks import run_checks
-
-    out_dir = Path(out_dir)
-    db_path = out_dir / DB_NAME
-    if not db_path.is_file():
-        raise FileNotFoundError(f"{db_path}: no database here; run `seatrial run ARCHIVE --out {out_dir}` first")
-    con = duckdb.connect(str(db_path), read_only=True)
-    try:
-        trial_cols = _columns(con, "trials")
-        loading_col = next((c for c in LOADING_COLUMNS if c in trial_cols), None)
-        loading_sql = f'CAST(t."{loading_col}" AS VARCHAR)' if loading_col else "NULL::VARCHAR"
-        vessels = con.execute("""
-            SELECT v.vessel_id, v.name, v.hull_form, v.block_coefficient, v.lpp_m, v.speed_kn,
-                   count(t.trial_id)                                      AS n_trials,
-                   count(t.trial_id) FILTER (WHERE t.kind = 'zigzag')      AS n_zigzags,
-                   count(t.trial_id) FILTER (WHERE t.kind = 'course_keeping') AS n_course_keeping,
-                   min(CAST(t.trial_date AS VARCHAR))                     AS first_date,
-                   max(CAST(t.trial_date AS VARCHAR))                     AS last_date
-            FROM vessels AS v
-            LEFT JOIN trials AS t ON t.vessel_id = v.vessel_id
-            GROUP BY ALL
-            ORDER BY v.hull_form, v.vessel_id""").df()
-        trials = con.execute(f"""
-            SELECT t.vessel_id, t.trial_id, t.kind, CAST(t.trial_date AS VARCHAR) AS trial_date,
-                   {loading_sql} AS loading, t.source_format, t.duration_s, t.in_archive
-            FROM trials AS t ORDER BY t.vessel_id, t.trial_id""").df()
-        file_counts = con.execute("""
-            SELECT role, status, count(*) AS n FROM files GROUP BY role, status ORDER BY role, status""").df()
-        rejected = con.execute("""
-            SELECT path, vessel_id, reason FROM files WHERE status = 'rejected' ORDER BY path""").df()
-        checks = run_checks(con)
-        last_run, last_run_source = _last_run(con, out_dir)
-        kt = con.execute(f"""
-            SELECT t.vessel_id, t.trial_id, v.hull_form, CAST(t.trial_date AS VARCHAR) AS trial_date,
-                   {loading_sql} AS loading,
-                   z.rudder_nominal_deg, z.trigger_nominal_deg,
-                   k.K_prime, k.T_prime
-            FROM kt_estimates AS k
-            JOIN trials AS t ON t.vessel_id = k.vessel_id AND t.trial_id = k.trial_id
-            JOIN vessels AS v ON v.vessel_id = t.vessel_id
-            LEFT JOIN zigzag_characteristics AS z ON z.vessel_id = t.vessel_id AND z.trial_id = t.trial_id
-            WHERE k.method = 'output_error' AND k.status = 'ok' AND t.kind = 'zigzag'
-              AND k.K_prime IS NOT NULL AND k.T_prime IS NOT NULL
-            ORDER BY v.hull_form, t.vessel_id, t.trial_id""").df()
-        imo = con.execute("""
-            SELECT z.vessel_id, z.trial_id, z.rudder_nominal_deg, z.trigger_nominal_deg,
-                   z.imo_first_overshoot_deg, z.imo_first_limit_deg,
-                   z.imo_first_limit_deg - z.imo_first_overshoot_deg   AS first_margin_deg,
-                   z.imo_second_overshoot_deg, z.imo_second_limit_deg,
-                   z.imo_second_limit_deg - z.imo_second_overshoot_deg AS second_margin_deg,
-                   z.imo_pass, z.imo_reason
-            FROM zigzag_characteristics AS z
-            JOIN trials AS t ON t.vessel_id = z.vessel_id AND t.trial_id = z.trial_id
-            ORDER BY z.vessel_id, z.rudder_nominal_deg, z.trial_id""").df()
-        criterion = con.execute("""
-            SELECT c.vessel_id, v.hull_form, c.speed_constraint AS constraint_name, c.scope, c.J, c.kp, c.kd,
-                   c.status, c.reason
-            FROM criterion AS c
-            JOIN vessels AS v ON v.vessel_id = c.vessel_id
-            WHERE c.scope IN ('vessel_optimal_autopilot', 'vessel_given_autopilot')
-            ORDER BY c.vessel_id, c.speed_constraint, c.scope""").df()
-        gaps = con.execute("""
-            SELECT vessel_id, step, effect, model, gap_before_deg, gap_after_deg, overshoot_error_deg,
-                   period_error_s, delta_bic, explanation
-            FROM model_gaps WHERE trial_id = '' ORDER BY vessel_id, step""").df()
-        narratives = dict(con.execute("SELECT vessel_id, narrative FROM gap_narratives").fetchall())
-        traces = con.execute("""
-            SELECT vessel_id, trial_id, kind, trace_path FROM trials
-            WHERE trace_path IS NOT NULL ORDER BY vessel_id, trial_id""").df()
-    finally:
-        con.close()
-    return ReportData(out_dir=out_dir, generated_utc=datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
-                      vessels=vessels, trials=trials, file_counts=file_counts, rejected=rejected, checks=checks,
-                      last_run=last_run, last_run_source=last_run_source, kt=kt, loading_column=loading_col,
-                      imo=imo, criterion=criterion, gaps=gaps, narratives=narratives, traces=traces)
-
-
-# --------------------------------------------------------------------------- figures (pure: data -> SVG)
-
-_MARKERS = ["o", "s", "^", "D", "v", "P", "X", "<", ">", "h", "*", "p"]
-_COLOURS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#17becf",
-            "#7f7f7f", "#bcbd22"]
-
-
-def _new_figure(width_in: float, height_in: float):
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(width_in, height_in), dpi=96, layout="constrained")
-    return fig
-
-
-def _svg(fig, name: str) -> str:
-    """The figure as an inline ``<svg>`` element: no XML prolog, ids prefixed with ``name`` so
-    several figures can share a page, a fixed hash salt and no date so the output is reproducible."""
-    import matplotlib
-
-    buf = io.StringIO()
-    with matplotlib.rc_context({"svg.hashsalt": name, "svg.fonttype": "path"}):
-        fig.savefig(buf, format="svg", metadata={"Date": None, "Creator": None})
-    text = buf.getvalue()
-    text = text[text.index("<svg"):]
-    text = re.sub(r"<metadata>.*?</metadata>\s*", "", text, count=1, flags=re.S)   # RDF block: no use inline
-    prefix = re.sub(r"[^A-Za-z0-9_-]", "_", name) + "-"
-    text = re.sub(r'\bid="([^"]+)"', lambda m: f'id="{prefix}{m.group(1)}"', text)
-    text = re.sub(r'(xlink:href|href)="#([^"]+)"', lambda m: f'{m.group(1)}="#{prefix}{m.group(2)}"', text)
-    text = re.sub(r"url\(#([^)]+)\)", lambda m: f"url(#{prefix}{m.group(1)})", text)
-    # scale with the page: keep the viewBox, drop the fixed size in pt
-    text = re.sub(r'<svg([^>]*?) width="[^"]+" height="[^"]+"', r'<svg\1', text, count=1)
-    text = text.replace("<svg", f'<svg role="img" aria-label="{html.escape(name)}"', 1)
-    return text
-
-
-def _empty_figure(name: str, message: str) -> str:
-    fig = _new_figure(6.0, 1.2)
-    ax = fig.add_subplot()
-    ax.axis("off")
-    ax.text(0.5, 0.5, message, ha="center", va="center", fontsize=11, color="#555")
-    return _svg(fig, name)
-
-
-def figure_kt_hull_form(kt: pd.DataFrame) -> str:
-    """K′ [-] against T′ [-] (output-error fits of every zigzag trial), colour = hull form,
-    marker = vessel. Columns: vessel_id, hull_form, K_prime, T_prime, rudder_nominal_deg."""
-    name = "fig-kt-hull-form"
-    if kt is None or kt.empty:
-        return _empty_figure(name, "no zigzag trial with an identified K′, T′")
-    fig = _new_figure(7.5, 4.6)
-    ax = fig.add_subplot()
-    forms = list(dict.fromkeys(kt["hull_form"]))
-    vessels = list(dict.fromkeys(kt["vessel_id"]))
-    for vi, vid in enumerate(vessels):
-        d = kt[kt["vessel_id"] == vid]
-        form = d["hull_form"].iloc[0]
-        colour = _COLOURS[forms.index(form) % len(_COLOURS)]
-        ax.scatter(d["T_prime"], d["K_prime"], marker=_MARKERS[vi % len(_MARKERS)], s=55, color=colour,
-                   edgecolor="black", linewidth=0.6, label=f"{vid} ({form})", zorder=3)
-    ax.set_xlabel("T′ = T U / L  [-]")
-    ax.set_ylabel("K′ = K L / U  [-]")
-    ax.grid(True, color="#ddd", zorder=0)
-    ax.legend(fontsize=8, loc="best", title="vessel (hull form)", title_fontsize=8)
-    ax.set_title("Nomoto indices per zigzag trial (output-error fit)", fontsize=10)
-    return _svg(fig, name)
-
-
-def _zigzag_label(rudder: float, trigger: float) -> str:
-    if _is_missing(rudder) or _is_missing(trigger):
-        return "zigzag"
-    return f"{rudder:.0f}/{trigger:.0f}"
-
-
-def figure_kt_dates(kt_vessel: pd.DataFrame, vessel_id: str) -> str:
-    """One vessel's K′ and T′ [-] against the trial date; colour = zigzag type (10/10, 20/20),
-    marker = loading condition (``unknown`` when the sidecar does not give it)."""
-    name = f"fig-kt-dates-{vessel_id}"
-    d = kt_vessel.copy()
-    d["date"] = pd.to_datetime(d["trial_date"], errors="coerce")
-    d = d[d["date"].notna()]
-    if d.empty:
-        return _empty_figure(name, f"{vessel_id}: no dated zigzag trial (sidecar `date`)")
-    d["loading"] = d["loading"].fillna(UNKNOWN_LOADING).replace("", UNKNOWN_LOADING)
-    d["zz"] = [_zigzag_label(r, t) for r, t in zip(d["rudder_nominal_deg"], d["trigger_nominal_deg"])]
-    import matplotlib.dates as mdates
-
-    fig = _new_figure(5.6, 2.6)
-    axes = fig.subplots(1, 2, sharex=True)
-    loads = sorted(set(d["loading"]))
-    zzs = sorted(set(d["zz"]))
-    for ax, col, label in ((axes[0], "K_prime", "K′ [-]"), (axes[1], "T_prime", "T′ [-]")):
-        for zi, zz in enumerate(zzs):
-            for li, load in enumerate(loads):
-                s = d[(d["zz"] == zz) & (d["loading"] == load)].sort_values("date")
-                if s.empty:
-                    continue
-                # the first zigzag type is drawn largest, so coinciding points stay visible
-                ax.plot(s["date"], s[col], marker=_MARKERS[li % len(_MARKERS)], linestyle="-", linewidth=0.8,
-                        markersize=11 - 3 * min(zi, 2), color=_COLOURS[zi % len(_COLOURS)],
-                        markeredgecolor="black", markeredgewidth=0.5, label=f"{zz}, loading: {load}",
-                        zorder=3 + zi)
-        ax.set_ylabel(label)
-        ax.grid(True, color="#ddd")
-        dates = sorted(set(d["date"]))
-        if len(dates) <= 6:   # label every trial date
-            ax.set_xticks(dates)
-        else:
-            ax.xaxis.set_major_locator(mdates.AutoDateLocator(minticks=3, maxticks=6))
-        ax.xaxis.set_major_formatter(mdates.DateFormatter("%Y-%m-%d"))
-        ax.tick_params(axis="x", labelsize=8)
-        lo, hi = d[col].min(), d[col].max()
-        pad = max(0.05 * abs(hi), 0.1 * (hi - lo), 1e-3)
-        ax.set_ylim(lo - pad, hi + pad)
-    if d["date"].nunique() == 1:
-        t0 = d["date"].iloc[0]
-        for ax in axes:
-            ax.set_xlim(t0 - pd.Timedelta(days=15), t0 + pd.Timedelta(days=15))
-    fig.legend(*axes[0].get_legend_handles_labels(), fontsize=7, loc="outside lower center", ncol=3,
-               frameon=False)
-    fig.suptitle(f"{vessel_id}: K′ and T′ by trial date", fontsize=10)
-    return _svg(fig, name)
-
-
-def figure_imo_margins(imo: pd.DataFrame) -> str:
-    """IMO margin = limit − overshoot [deg] per zigzag trial (first and second overshoot);
-    a negative bar fails MSC.137(76). Columns: trial_id, first_margin_deg, second_margin_deg."""
-    name = "fig-imo-margins"
-    d = imo[imo["first_margin_deg"].notna() | imo["second_margin_deg"].notna()] if imo is not None else imo
-    if d is None or d.empty:
-        return _empty_figure(name, "no zigzag trial with an IMO criterion")
-    n = len(d)
-    fig = _new_figure(7.5, 0.9 + 0.28 * n)
-    ax = fig.add_subplot()
-    y = list(range(n))
-    h = 0.38
-    for off, col, lab, hatch in ((-h / 2, "first_margin_deg", "first overshoot", None),
-                                 (h / 2, "second_margin_deg", "second overshoot", "///")):
-        vals = d[col].astype(float).fillna(0.0).to_numpy()
-        colours = ["#d62728" if v < 0 else "#2ca02c" for v in vals]
-        ax.barh([yy + off for yy in y], vals, height=h, color=colours, edgecolor="black", linewidth=0.4,
-                hatch=hatch, label=lab)
-    ax.axvline(0, color="black", linewidth=1)
-    ax.set_yticks(y)
-    ax.set_yticklabels(d["trial_id"], fontsize=7)
-    ax.invert_yaxis()
-    ax.set_xlabel("margin = IMO limit − overshoot angle  [deg]   (below 0: fails)")
-    ax.grid(True, axis="x", color="#ddd")
-    from matplotlib.patches import Patch
-
-    ax.legend(handles=[Patch(facecolor="#2ca02c", edgecolor="black", label="first overshoot (solid)"),
-                       Patch(facecolor="white", edgecolor="black", hatch="///", label="second overshoot (hatched)"),
-                       Patch(facecolor="#d62728", edgecolor="black", label="fails")],
-              fontsize=7, loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=3, frameon=False)
-    return _svg(fig, name)
-
-
-def figure_j_ranking(ranking: pd.DataFrame) -> str:
-    """Predicted J [%] per vessel, the given autopilot beside the J-optimal one, best (lowest
-    J-optimal) first. Columns: vessel_id, J_optimal, J_given."""
-    name = "fig-j-ranking"
-    if ranking is None or ranking.empty:
-        return _empty_figure(name, "no vessel with a predicted J")
-    n = len(ranking)
-    fig = _new_figure(7.5, 0.9 + 0.35 * n)
-    ax = fig.add_subplot()
-    y = list(range(n))
-    h = 0.38
-    ax.barh([v - h / 2 for v in y], ranking["J_optimal"].astype(float).fillna(0.0), height=h, color="#1f77b4",
-            edgecolor="black", linewidth=0.4, label="J-optimal autopilot")
-    ax.barh([v + h / 2 for v in y], ranking["J_given"].astype(float).fillna(0.0), height=h, color="#ff7f0e",
-            edgecolor="black", linewidth=0.4, label="given autopilot")
-    ax.set_yticks(y)
-    ax.set_yticklabels(ranking["vessel_id"], fontsize=8)
-    ax.invert_yaxis()
-    ax.set_xlabel("predicted J  [% of propulsion power lost to steering]")
-    ax.grid(True, axis="x", color="#ddd")
-    ax.legend(fontsize=8, loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=2, frameon=False)
-    return _svg(fig, name)
-
-
-def figure_gap_chain(chain: pd.DataFrame, vessel_id: str) -> str:
-    """One vessel's model-gap chain: heading RMS error [deg] before and after every step
-    (step 0 = first-order Nomoto). Columns: step, effect, gap_before_deg, gap_after_deg."""
-    name = f"fig-gaps-{vessel_id}"
-    if chain is None or chain.empty:
-        return _empty_figure(name, f"{vessel_id}: no model-gap chain")
-    c = chain.sort_values("step")
-    labels = [f"{int(s)}: {e}" for s, e in zip(c["step"], c["effect"])]
-    fig = _new_figure(7.5, 1.1 + 0.4 * len(c))
-    ax = fig.add_subplot()
-    y = list(range(len(c)))
-    h = 0.38
-    ax.barh([v - h / 2 for v in y], c["gap_before_deg"].astype(float).fillna(0.0), height=h, color="#bbbbbb",
-            edgecolor="black", linewidth=0.4, label="gap before the step")
-    ax.barh([v + h / 2 for v in y], c["gap_after_deg"].astype(float).fillna(0.0), height=h, color="#1f77b4",
-            edgecolor="black", linewidth=0.4, label="gap after the step")
-    for v, g in zip(y, c["gap_after_deg"]):
-        if not _is_missing(g):
-            ax.text(float(g), v + h / 2, f" {g:.2f}°", va="center", fontsize=7)
-    ax.set_yticks(y)
-    ax.set_yticklabels(labels, fontsize=8)
-    ax.invert_yaxis()
-    ax.set_xlabel("heading RMS error  [deg]")
-    ax.grid(True, axis="x", color="#ddd")
-    ax.legend(fontsize=7, loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=2, frameon=False)
-    ax.margins(x=0.12)
-    return _svg(fig, name)
 
 
 # --------------------------------------------------------------------------- HTML assembly
 
 def esc(v) -> str:
     """Escaped text of a cell: '' for NULL, floats to 4 significant digits."""
-    if _is_missing(v):
+    if is_missing(v):
         return ""
     if isinstance(v, (bool, np.bool_)):
         return "yes" if v else "no"
@@ -441,7 +73,7 @@ def table(df: pd.DataFrame, columns: list[tuple[str, str]], *, table_id: str | N
         cells = []
         for col, _ in columns:
             v = row[col]
-            text = html.escape(fmt[col](v)) if col in fmt and not _is_missing(v) else esc(v)
+            text = html.escape(fmt[col](v)) if col in fmt and not is_missing(v) else esc(v)
             num = (' class="num"' if isinstance(v, numbers.Number) and not isinstance(v, (bool, np.bool_))
                    else ' class="id"' if col in ("vessel_id", "trial_id") else "")
             cells.append(f"<td{num}>{text}</td>")
@@ -517,7 +149,7 @@ def section_rejected(data: ReportData) -> str:
 
 
 def section_kt_hull_form(data: ReportData) -> str:
-    svg = figure_kt_hull_form(data.kt)
+    svg = fleet_figures.figure_kt_hull_form(data.kt)
     intro = ("Non-dimensional Nomoto indices from the output-error fit of each zigzag trial. A fuller hull "
              "(higher C_B) usually has a larger T′ (slower to answer the rudder). Points of one vessel far "
              "apart mean its steering changed between trials (loading, speed, amplitude).")
@@ -536,7 +168,7 @@ def section_kt_dates(data: ReportData) -> str:
         d = data.kt[data.kt["vessel_id"] == vid]
         if d.empty:
             continue
-        figs.append(figure(figure_kt_dates(d, vid), f"fig-kt-dates-{vid}",
+        figs.append(figure(fleet_figures.figure_kt_dates(d, vid), f"fig-kt-dates-{vid}",
                             f"{vid}: K′ (left) and T′ (right) per trial date; colour = zigzag, marker = loading."))
     parts.append(f'<div class="grid">{"".join(figs)}</div>' if figs
                  else "<p>No zigzag trial with an identified K′, T′.</p>")
@@ -563,7 +195,7 @@ def vessel_imo_verdicts(imo: pd.DataFrame) -> pd.DataFrame:
 
 def _verdict(imo_pass) -> str:
     """'pass' / 'FAIL' / 'n/a' (NULL: no criterion applies) of one trial's imo_pass."""
-    if _is_missing(imo_pass):
+    if is_missing(imo_pass):
         return "n/a"
     return "pass" if bool(imo_pass) else "FAIL"
 
@@ -576,7 +208,7 @@ def section_imo(data: ReportData) -> str:
                table_id="imo-verdicts", fmt={"min_margin_deg": _f(1)},
                row_class=lambda r: "bad" if r["verdict"] == "FAIL" else "")
     imo = data.imo.copy()
-    imo["zigzag"] = [_zigzag_label(r, t) for r, t in zip(imo["rudder_nominal_deg"], imo["trigger_nominal_deg"])]
+    imo["zigzag"] = [fleet_figures._zigzag_label(r, t) for r, t in zip(imo["rudder_nominal_deg"], imo["trigger_nominal_deg"])]
     imo["verdict"] = [_verdict(p) for p in imo["imo_pass"]]
     tt = table(imo, [("vessel_id", "vessel"), ("trial_id", "trial"), ("zigzag", "zigzag"),
                      ("imo_first_overshoot_deg", "1st overshoot [deg]"), ("imo_first_limit_deg", "limit [deg]"),
@@ -591,7 +223,7 @@ def section_imo(data: ReportData) -> str:
              "below limits that depend on L/V. Margin = limit − overshoot; a negative margin fails.")
     return section("imo", "IMO manoeuvring margins",
                    f"<h3>Verdict per vessel</h3>{vt}"
-                   + figure(figure_imo_margins(data.imo), "fig-imo-margins", "IMO margin per zigzag trial.")
+                   + figure(fleet_figures.figure_imo_margins(data.imo), "fig-imo-margins", "IMO margin per zigzag trial.")
                    + f"<h3>Per trial</h3>{tt}", intro)
 
 
@@ -624,7 +256,7 @@ def section_j(data: ReportData) -> str:
     for cons in sorted(constraints, key=lambda s: (s != "constant_speed", s)):
         r = j_ranking(data.criterion, cons)
         if first:
-            parts.append(figure(figure_j_ranking(r), "fig-j-ranking",
+            parts.append(figure(fleet_figures.figure_j_ranking(r), "fig-j-ranking",
                                 f"Predicted J per vessel ({cons}), best first."))
             first = False
         parts.append(f"<h3>{html.escape(cons.replace('_', ' '))}</h3>")
@@ -650,7 +282,7 @@ def section_gaps(data: ReportData) -> str:
             continue
         parts.append(f'<h3 id="gaps-{html.escape(vid)}">{html.escape(vid)}</h3>')
         if not chain.empty:
-            parts.append(figure(figure_gap_chain(chain, vid), f"fig-gaps-{vid}",
+            parts.append(figure(fleet_figures.figure_gap_chain(chain, vid), f"fig-gaps-{vid}",
                                 f"{vid}: heading RMS error before and after each step."))
             parts.append(table(chain, [("step", "step"), ("effect", "effect"), ("gap_before_deg", "gap before [deg]"),
                                        ("gap_after_deg", "gap after [deg]"), ("delta_bic", "ΔBIC"),

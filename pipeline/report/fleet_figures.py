@@ -1,0 +1,224 @@
+"""The fleet report's figures: pure functions, DataFrame in, an inline ``<svg>`` string out.
+
+matplotlib's SVG backend with text as glyph paths, so the page needs no font, no script and
+no network (docs/report.md says why); ids are prefixed per figure so several SVGs share one
+page, and no date is embedded, so an unchanged database gives the same bytes.
+"""
+
+from __future__ import annotations
+
+import html
+import io
+import re
+
+import pandas as pd
+
+from seatrial.report.fleet_data import UNKNOWN_LOADING, is_missing
+
+_MARKERS = ["o", "s", "^", "D", "v", "P", "X", "<", ">", "h", "*", "p"]
+_COLOURS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#17becf",
+            "#7f7f7f", "#bcbd22"]
+
+
+def _new_figure(width_in: float, height_in: float):
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(width_in, height_in), dpi=96, layout="constrained")
+    return fig
+
+
+def _svg(fig, name: str) -> str:
+    """The figure as an inline ``<svg>`` element: no XML prolog, ids prefixed with ``name`` so
+    several figures can share a page, a fixed hash salt and no date so the output is reproducible."""
+    import matplotlib
+
+    buf = io.StringIO()
+    with matplotlib.rc_context({"svg.hashsalt": name, "svg.fonttype": "path"}):
+        fig.savefig(buf, format="svg", metadata={"Date": None, "Creator": None})
+    text = buf.getvalue()
+    text = text[text.index("<svg"):]
+    text = re.sub(r"<metadata>.*?</metadata>\s*", "", text, count=1, flags=re.S)   # RDF block: no use inline
+    prefix = re.sub(r"[^A-Za-z0-9_-]", "_", name) + "-"
+    text = re.sub(r'\bid="([^"]+)"', lambda m: f'id="{prefix}{m.group(1)}"', text)
+    text = re.sub(r'(xlink:href|href)="#([^"]+)"', lambda m: f'{m.group(1)}="#{prefix}{m.group(2)}"', text)
+    text = re.sub(r"url\(#([^)]+)\)", lambda m: f"url(#{prefix}{m.group(1)})", text)
+    # scale with the page: keep the viewBox, drop the fixed size in pt
+    text = re.sub(r'<svg([^>]*?) width="[^"]+" height="[^"]+"', r'<svg\1', text, count=1)
+    text = text.replace("<svg", f'<svg role="img" aria-label="{html.escape(name)}"', 1)
+    return text
+
+
+def _empty_figure(name: str, message: str) -> str:
+    fig = _new_figure(6.0, 1.2)
+    ax = fig.add_subplot()
+    ax.axis("off")
+    ax.text(0.5, 0.5, message, ha="center", va="center", fontsize=11, color="#555")
+    return _svg(fig, name)
+
+
+def figure_kt_hull_form(kt: pd.DataFrame) -> str:
+    """K′ [-] against T′ [-] (output-error fits of every zigzag trial), colour = hull form,
+    marker = vessel. Columns: vessel_id, hull_form, K_prime, T_prime, rudder_nominal_deg."""
+    name = "fig-kt-hull-form"
+    if kt is None or kt.empty:
+        return _empty_figure(name, "no zigzag trial with an identified K′, T′")
+    fig = _new_figure(7.5, 4.6)
+    ax = fig.add_subplot()
+    forms = list(dict.fromkeys(kt["hull_form"]))
+    vessels = list(dict.fromkeys(kt["vessel_id"]))
+    for vi, vid in enumerate(vessels):
+        d = kt[kt["vessel_id"] == vid]
+        form = d["hull_form"].iloc[0]
+        colour = _COLOURS[forms.index(form) % len(_COLOURS)]
+        ax.scatter(d["T_prime"], d["K_prime"], marker=_MARKERS[vi % len(_MARKERS)], s=55, color=colour,
+                   edgecolor="black", linewidth=0.6, label=f"{vid} ({form})", zorder=3)
+    ax.set_xlabel("T′ = T U / L  [-]")
+    ax.set_ylabel("K′ = K L / U  [-]")
+    ax.grid(True, color="#ddd", zorder=0)
+    ax.legend(fontsize=8, loc="best", title="vessel (hull form)", title_fontsize=8)
+    ax.set_title("Nomoto indices per zigzag trial (output-error fit)", fontsize=10)
+    return _svg(fig, name)
+
+
+def _zigzag_label(rudder: float, trigger: float) -> str:
+    if is_missing(rudder) or is_missing(trigger):
+        return "zigzag"
+    return f"{rudder:.0f}/{trigger:.0f}"
+
+
+def figure_kt_dates(kt_vessel: pd.DataFrame, vessel_id: str) -> str:
+    """One vessel's K′ and T′ [-] against the trial date; colour = zigzag type (10/10, 20/20),
+    marker = loading condition (``unknown`` when the sidecar does not give it)."""
+    name = f"fig-kt-dates-{vessel_id}"
+    d = kt_vessel.copy()
+    d["date"] = pd.to_datetime(d["trial_date"], errors="coerce")
+    d = d[d["date"].notna()]
+    if d.empty:
+        return _empty_figure(name, f"{vessel_id}: no dated zigzag trial (sidecar `date`)")
+    d["loading"] = d["loading"].fillna(UNKNOWN_LOADING).replace("", UNKNOWN_LOADING)
+    d["zz"] = [_zigzag_label(r, t) for r, t in zip(d["rudder_nominal_deg"], d["trigger_nominal_deg"])]
+    import matplotlib.dates as mdates
+
+    fig = _new_figure(5.6, 2.6)
+    axes = fig.subplots(1, 2, sharex=True)
+    loads = sorted(set(d["loading"]))
+    zzs = sorted(set(d["zz"]))
+    for ax, col, label in ((axes[0], "K_prime", "K′ [-]"), (axes[1], "T_prime", "T′ [-]")):
+        for zi, zz in enumerate(zzs):
+            for li, load in enumerate(loads):
+                s = d[(d["zz"] == zz) & (d["loading"] == load)].sort_values("date")
+                if s.empty:
+                    continue
+                # the first zigzag type is drawn largest, so coinciding points stay visible
+                ax.plot(s["date"], s[col], marker=_MARKERS[li % len(_MARKERS)], linestyle="-", linewidth=0.8,
+                        markersize=11 - 3 * min(zi, 2), color=_COLOURS[zi % len(_COLOURS)],
+                        markeredgecolor="black", markeredgewidth=0.5, label=f"{zz}, loading: {load}",
+                        zorder=3 + zi)
+        ax.set_ylabel(label)
+        ax.grid(True, color="#ddd")
+        dates = sorted(set(d["date"]))
+        if len(dates) <= 6:   # label every trial date
+            ax.set_xticks(dates)
+        else:
+            ax.xaxis.set_major_locator(mdates.AutoDateLocator(minticks=3, maxticks=6))
+        ax.xaxis.set_major_formatter(mdates.DateFormatter("%Y-%m-%d"))
+        ax.tick_params(axis="x", labelsize=8)
+        lo, hi = d[col].min(), d[col].max()
+        pad = max(0.05 * abs(hi), 0.1 * (hi - lo), 1e-3)
+        ax.set_ylim(lo - pad, hi + pad)
+    if d["date"].nunique() == 1:
+        t0 = d["date"].iloc[0]
+        for ax in axes:
+            ax.set_xlim(t0 - pd.Timedelta(days=15), t0 + pd.Timedelta(days=15))
+    fig.legend(*axes[0].get_legend_handles_labels(), fontsize=7, loc="outside lower center", ncol=3,
+               frameon=False)
+    fig.suptitle(f"{vessel_id}: K′ and T′ by trial date", fontsize=10)
+    return _svg(fig, name)
+
+
+def figure_imo_margins(imo: pd.DataFrame) -> str:
+    """IMO margin = limit − overshoot [deg] per zigzag trial (first and second overshoot);
+    a negative bar fails MSC.137(76). Columns: trial_id, first_margin_deg, second_margin_deg."""
+    name = "fig-imo-margins"
+    d = imo[imo["first_margin_deg"].notna() | imo["second_margin_deg"].notna()] if imo is not None else imo
+    if d is None or d.empty:
+        return _empty_figure(name, "no zigzag trial with an IMO criterion")
+    n = len(d)
+    fig = _new_figure(7.5, 0.9 + 0.28 * n)
+    ax = fig.add_subplot()
+    y = list(range(n))
+    h = 0.38
+    for off, col, lab, hatch in ((-h / 2, "first_margin_deg", "first overshoot", None),
+                                 (h / 2, "second_margin_deg", "second overshoot", "///")):
+        vals = d[col].astype(float).fillna(0.0).to_numpy()
+        colours = ["#d62728" if v < 0 else "#2ca02c" for v in vals]
+        ax.barh([yy + off for yy in y], vals, height=h, color=colours, edgecolor="black", linewidth=0.4,
+                hatch=hatch, label=lab)
+    ax.axvline(0, color="black", linewidth=1)
+    ax.set_yticks(y)
+    ax.set_yticklabels(d["trial_id"], fontsize=7)
+    ax.invert_yaxis()
+    ax.set_xlabel("margin = IMO limit − overshoot angle  [deg]   (below 0: fails)")
+    ax.grid(True, axis="x", color="#ddd")
+    from matplotlib.patches import Patch
+
+    ax.legend(handles=[Patch(facecolor="#2ca02c", edgecolor="black", label="first overshoot (solid)"),
+                       Patch(facecolor="white", edgecolor="black", hatch="///", label="second overshoot (hatched)"),
+                       Patch(facecolor="#d62728", edgecolor="black", label="fails")],
+              fontsize=7, loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=3, frameon=False)
+    return _svg(fig, name)
+
+
+def figure_j_ranking(ranking: pd.DataFrame) -> str:
+    """Predicted J [%] per vessel, the given autopilot beside the J-optimal one, best (lowest
+    J-optimal) first. Columns: vessel_id, J_optimal, J_given."""
+    name = "fig-j-ranking"
+    if ranking is None or ranking.empty:
+        return _empty_figure(name, "no vessel with a predicted J")
+    n = len(ranking)
+    fig = _new_figure(7.5, 0.9 + 0.35 * n)
+    ax = fig.add_subplot()
+    y = list(range(n))
+    h = 0.38
+    ax.barh([v - h / 2 for v in y], ranking["J_optimal"].astype(float).fillna(0.0), height=h, color="#1f77b4",
+            edgecolor="black", linewidth=0.4, label="J-optimal autopilot")
+    ax.barh([v + h / 2 for v in y], ranking["J_given"].astype(float).fillna(0.0), height=h, color="#ff7f0e",
+            edgecolor="black", linewidth=0.4, label="given autopilot")
+    ax.set_yticks(y)
+    ax.set_yticklabels(ranking["vessel_id"], fontsize=8)
+    ax.invert_yaxis()
+    ax.set_xlabel("predicted J  [% of propulsion power lost to steering]")
+    ax.grid(True, axis="x", color="#ddd")
+    ax.legend(fontsize=8, loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=2, frameon=False)
+    return _svg(fig, name)
+
+
+def figure_gap_chain(chain: pd.DataFrame, vessel_id: str) -> str:
+    """One vessel's model-gap chain: heading RMS error [deg] before and after every step
+    (step 0 = first-order Nomoto). Columns: step, effect, gap_before_deg, gap_after_deg."""
+    name = f"fig-gaps-{vessel_id}"
+    if chain is None or chain.empty:
+        return _empty_figure(name, f"{vessel_id}: no model-gap chain")
+    c = chain.sort_values("step")
+    labels = [f"{int(s)}: {e}" for s, e in zip(c["step"], c["effect"])]
+    fig = _new_figure(7.5, 1.1 + 0.4 * len(c))
+    ax = fig.add_subplot()
+    y = list(range(len(c)))
+    h = 0.38
+    ax.barh([v - h / 2 for v in y], c["gap_before_deg"].astype(float).fillna(0.0), height=h, color="#bbbbbb",
+            edgecolor="black", linewidth=0.4, label="gap before the step")
+    ax.barh([v + h / 2 for v in y], c["gap_after_deg"].astype(float).fillna(0.0), height=h, color="#1f77b4",
+            edgecolor="black", linewidth=0.4, label="gap after the step")
+    for v, g in zip(y, c["gap_after_deg"]):
+        if not is_missing(g):
+            ax.text(float(g), v + h / 2, f" {g:.2f}°", va="center", fontsize=7)
+    ax.set_yticks(y)
+    ax.set_yticklabels(labels, fontsize=8)
+    ax.invert_yaxis()
+    ax.set_xlabel("heading RMS error  [deg]")
+    ax.grid(True, axis="x", color="#ddd")
+    ax.legend(fontsize=7, loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=2, frameon=False)
+    ax.margins(x=0.12)
+    return _svg(fig, name)
+
+
