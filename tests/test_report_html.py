@@ -353,8 +353,8 @@ def test_report_content_matches_the_database(browser, report):
     assert failing and sorted(v for v, r in verdicts.items() if r[1] == "FAIL") == failing
     assert sum(int(r[3]) for r in verdicts.values()) == 3   # sample_trials/README.md: three 20/20 fail
     for r in cells("imo-trials"):   # margin = limit - overshoot, as printed (one decimal)
-        if r[3] and r[4]:
-            assert abs(float(r[4]) - float(r[3]) - float(r[5])) <= 0.11, r
+        if r[4] and r[5]:
+            assert abs(float(r[5]) - float(r[4]) - float(r[6])) <= 0.11, r
     rows = cells("traces-table")
     assert [(r[0], r[1], r[3]) for r in rows] == traced
     assert [r[4] for r in rows] == [f"seatrial show {v} {t} --out {out}" for v, t, _ in traced]
@@ -442,7 +442,7 @@ def test_loading_condition_dates_and_runs_table_when_present(browser, report, tm
     assert blank_figures(browser) == []
     tanker_c = [r for r in _cells(browser, "imo-verdicts") if r[0] == "tanker-c"][0]
     assert tanker_c[1:5] == ["pass", "3", "0", "1"], tanker_c
-    assert [r[9] for r in _cells(browser, "imo-trials") if r[1] == "tanker-c-zz20-port"] == ["n/a"]
+    assert [r[10] for r in _cells(browser, "imo-trials") if r[1] == "tanker-c-zz20-port"] == ["n/a"]
     failed = [r[0] for r in _cells(browser, "checks-table") if r[2] != "ok"]
     assert failed == ["imo_pass_consistent"], failed
     assert browser.evaluate("document.querySelector('#checks details').open")

@@ -1,12 +1,30 @@
-"""Traces written by the pipeline itself (sample_trials run), read back with rerun's RrdReader."""
+"""What the pipeline's reports show: traces read back with rerun's RrdReader (sample_trials run);
+the fleet report and the CLI table on a small archive of real-ship cases (issue #12): zigzags
+named rudder/trigger (10/5, 20/10), a free-running model test at λ = 45.7 with K and T at full
+scale and the IMO limits of its full-scale L/V; figures that stay laid out with long ids."""
 
 from __future__ import annotations
+
+import io
+import math
+import re
+import shutil
+import warnings
+from html.parser import HTMLParser
+from pathlib import Path
 
 import duckdb
 import numpy as np
 import pandas as pd
+import pytest
 
+from seatrial.physics.units import KNOT
+from seatrial.physics.zigzag import LinearNomoto
+from seatrial.report import fleet_figures
+from seatrial.report import html as fleet_report
 from seatrial.report.traces import read_trace
+from seatrial.sim.rawwriters import write_nmea_tag, write_sidecar, write_vessel_toml
+from seatrial.sim.simulate import simulate_zigzag_record
 
 
 def test_pipeline_traces_match_the_normalized_parquet(sample_run):
@@ -39,3 +57,230 @@ def test_pipeline_traces_match_the_normalized_parquet(sample_run):
         assert len(tr["rudder/execute"]["values"]) >= 3
         assert len(tr["heading/overshoot"]["values"]) >= 3
         assert any("execute" in t for t in tr["events"]["text"])
+
+
+# --------------------------------------------------------------------------- real-ship cases
+
+# A 7 m free-running model of KVLCC2 at 1.18 m/s (issue #12's model tests; ship L 320 m, so
+# λ = 320 / 7 = 45.7) and a 150 m cargo ship, both linear Nomoto ships with K' = 2.0, T' = 2.5
+# (the forward model, seatrial.sim). Zigzags rudder/trigger as the sidecar names them.
+LAMBDA = 45.7
+MODEL = {"id": "model-k", "name": "KVLCC2 model", "hull_form": "tanker", "lpp_m": 7.0, "beam_m": 1.27,
+         "draught_m": 0.455, "block_coefficient": 0.81, "speed_kn": 1.18 / KNOT, "rudder_area_m2": 0.0539,
+         "scale_ratio": LAMBDA}
+SHIP = {"id": "ship-a", "name": "Ship A", "hull_form": "cargo", "lpp_m": 150.0, "beam_m": 25.0, "draught_m": 9.0,
+        "block_coefficient": 0.7, "speed_kn": 14.0, "rudder_area_m2": 28.0}
+K_PRIME, T_PRIME = 2.0, 2.5
+TRIALS = {"ship-a": [(10, 5), (20, 10), (10, 10)], "model-k": [(10, 10), (20, 20), (10, 5)]}
+
+
+@pytest.fixture(scope="module")
+def real_ships(tmp_path_factory):
+    """The two vessels run through the pipeline (serial, no gaps, no traces); (out, summary)."""
+    from seatrial.run import driver
+
+    root = tmp_path_factory.mktemp("real_ships")
+    archive, out = root / "archive", root / "out"
+    rng = np.random.default_rng(5)
+    for v, rate in ((SHIP, 2.0), (MODEL, 5.0)):
+        vdir = archive / v["id"]
+        vdir.mkdir(parents=True)
+        write_vessel_toml(vdir / "vessel.toml", v)
+        U, L = v["speed_kn"] * KNOT, v["lpp_m"]
+        plant = LinearNomoto(K_PRIME * U / L, T_PRIME * L / U, 0.0)
+        for d, trig in TRIALS[v["id"]]:
+            rec = simulate_zigzag_record(plant, d, trig, rate_hz=rate, rng=rng, speed_mps=U)
+            write_nmea_tag(vdir / f"zz{d}-{trig}.nmea", rec)
+            write_sidecar(vdir / f"zz{d}-{trig}.toml",
+                          {"kind": "zigzag", "rudder_deg": d, "trigger_deg": trig, "date": "2026-03-02"})
+    summary = driver.run(driver.RunOptions(archive=archive, out=out, executor="serial", traces="none", gaps=False))
+    assert summary.rejected == 0, summary.rejects
+    return out, summary
+
+
+class _Tables(HTMLParser):
+    """The cells of every <table id=...> of a page: id -> (headers, rows of cell texts)."""
+
+    def __init__(self):
+        super().__init__()
+        self.tables: dict[str, tuple[list[str], list[list[str]]]] = {}
+        self._id = None
+        self._cell = None
+        self._row = None
+
+    def handle_starttag(self, tag, attrs):
+        a = dict(attrs)
+        if tag == "table" and a.get("id"):
+            self._id = a["id"]
+            self.tables[self._id] = ([], [])
+        elif self._id and tag == "tr":
+            self._row = []
+        elif self._id and tag in ("td", "th"):
+            self._cell = []
+
+    def handle_endtag(self, tag):
+        if tag == "table":
+            self._id = None
+        elif self._id and tag in ("td", "th") and self._cell is not None:
+            self._row.append("".join(self._cell).strip())
+            self._cell = None
+        elif self._id and tag == "tr" and self._row is not None:
+            head, rows = self.tables[self._id]
+            (rows if head else head).extend([self._row] if head else self._row)
+            self._row = None
+
+    def handle_data(self, data):
+        if self._cell is not None:
+            self._cell.append(data)
+
+
+def page_tables(page: str) -> dict[str, list[dict[str, str]]]:
+    """id -> rows as {header: cell}."""
+    p = _Tables()
+    p.feed(page)
+    out = {}
+    for tid, (head, rows) in p.tables.items():
+        assert len(set(head)) == len(head), f"{tid}: a header twice: {head}"
+        out[tid] = [dict(zip(head, r)) for r in rows]
+    return out
+
+
+def _page(out: Path) -> str:
+    return fleet_report.write_report(out).read_text(encoding="utf-8")
+
+
+def _figure_texts(page: str, fig_id: str) -> list[str]:
+    """The texts of one figure (matplotlib writes each text drawn as paths after a comment)."""
+    i = page.index(f'<figure id="{fig_id}"')
+    return re.findall(r"<!-- (.*?) -->", page[i:page.index("</figure>", i)])
+
+
+def test_every_zigzag_is_named_rudder_over_trigger(real_ships):
+    """A 10/5 trial is "10/5" and a 20/10 "20/10" (issue #12 item 1: the CLI printed rudder/rudder,
+    "10/10" and "20/20"): in the report's IMO and K, T tables, the legend of the trend figure and
+    the CLI's end-of-run table."""
+    from rich.console import Console
+
+    from seatrial.report.render import print_run
+
+    out, summary = real_ships
+    page = _page(out)
+    tables = page_tables(page)
+    expected = {(v, f"zz{d}-{t}"): f"{d}/{t}" for v, trials in TRIALS.items() for d, t in trials}
+    for tid in ("imo-trials", "kt-table"):
+        shown = {(r["vessel"], r["trial"]): r["zigzag"] for r in tables[tid]}
+        assert shown == expected, tid
+    legend = _figure_texts(page, "fig-kt-dates-ship-a")
+    assert {"10/5, loading: unknown", "20/10, loading: unknown", "10/10, loading: unknown"} <= set(legend), legend
+    console = Console(file=io.StringIO(), width=250, record=True)
+    print_run(console, summary)
+    text = console.export_text()
+    for (vid, tid), name in expected.items():
+        row = next(line for line in text.splitlines() if f" {tid} " in line and f" {vid} " in line)
+        assert re.search(rf"│ {re.escape(name)} ", row), row
+
+
+def test_zigzag_names_keep_a_measured_trigger():
+    """The report's names are seatrial.physics.imo.zigzag_label's: a trigger that is not a whole
+    degree keeps its tenth ("15/1.4", not "15/1"); unknown angles read "zigzag"."""
+    assert fleet_figures.zigzag_names([15.0, 10.0, 20.0, math.nan], [1.4, 5.0, 10.0, 5.0]) == [
+        "15/1.4", "10/5", "20/10", "zigzag"]
+    assert fleet_figures.zigzag_names(pd.Series([10.0, None]), pd.Series([pd.NA, 5.0], dtype="Float64")) == [
+        "zigzag", "zigzag"]
+
+
+def _kt_rows(tables, vessel_id):
+    return [r for r in tables["kt-table"] if r["vessel"] == vessel_id]
+
+
+def test_model_test_shows_full_scale_k_t_and_full_scale_imo_limits(real_ships, tmp_path):
+    """A model test at λ = 45.7: the overview says so (λ, model and full-scale Lpp); K and T are
+    given at full scale too; the IMO limits are those of the full-scale L/V.
+
+    Truth: the forward model's ship at full scale (Froude scaling, ITTC 7.5-02-06-01: lengths
+    × λ, speeds and times × √λ): L = 7 m × 45.7 = 319.9 m, U = 1.18 m/s × √45.7 = 7.977 m/s, so
+    K = K' U / L = 0.04987 1/s and T = T' L / U = 100.3 s with K' = 2.0, T' = 2.5;
+    L/V = 40.10 s, so MSC.137(76) §5.4.2 gives the 10/10 limits 20° (L/V ≥ 30 s) and 40°."""
+    out, _ = real_ships
+    L_full, U_full = 7.0 * LAMBDA, 1.18 * math.sqrt(LAMBDA)
+    K_full, T_full = K_PRIME * U_full / L_full, T_PRIME * L_full / U_full
+    page = _page(out)
+    tables = page_tables(page)
+    note = re.sub(r"<[^>]+>", "", page[page.index('id="model-tests"'):page.index("</div>", page.index('id="model-tests"'))])
+    assert "model-k: a free-running model test at scale 1:45.7" in note
+    assert "model Lpp 7.00 m, full-scale Lpp 319.9 m" in note and "ship-a" not in note
+    vessels = {r["vessel"]: r for r in tables["vessels-table"]}
+    assert vessels["model-k"]["scale"] == "model 1:45.7" and vessels["model-k"]["Lpp full scale [m]"] == "319.9"
+    assert vessels["ship-a"]["scale"] == "full scale" and vessels["ship-a"]["Lpp full scale [m]"] == "150.0"
+
+    def check(tables):
+        model = _kt_rows(tables, "model-k")
+        assert len(model) == 3
+        for r in model:
+            k, t = float(r["K full scale [1/s]"]), float(r["T full scale [s]"])
+            assert k == pytest.approx(K_full, rel=0.01) and t == pytest.approx(T_full, rel=0.01), r
+            assert k == pytest.approx(float(r["K as tested [1/s]"]) / math.sqrt(LAMBDA), rel=2e-3)
+            assert t == pytest.approx(float(r["T as tested [s]"]) * math.sqrt(LAMBDA), rel=2e-3)
+            assert float(r["K′ [-]"]) == pytest.approx(K_PRIME, rel=0.01)
+        for r in _kt_rows(tables, "ship-a"):   # a ship: full scale is as tested
+            assert r["K full scale [1/s]"] == r["K as tested [1/s]"] and r["T full scale [s]"] == r["T as tested [s]"]
+
+    check(tables)
+    imo = {(r["vessel"], r["trial"]): r for r in tables["imo-trials"]}
+    zz10 = imo[("model-k", "zz10-10")]
+    assert float(zz10["L/V full scale [s]"]) == pytest.approx(L_full / U_full, abs=0.05)
+    assert (zz10["1st limit [deg]"], zz10["2nd limit [deg]"]) == ("20.0", "40.0"), zz10
+
+    # once the identification stores K_full_scale, T_full_scale (schema 4), the page shows the same
+    copy = tmp_path / "out"
+    copy.mkdir()
+    shutil.copy(out / "fleet.duckdb", copy / "fleet.duckdb")
+    con = duckdb.connect(str(copy / "fleet.duckdb"))
+    try:
+        con.execute(f"UPDATE kt_estimates SET K_full_scale = K / sqrt({LAMBDA}), T_full_scale = T * sqrt({LAMBDA}) "
+                    "WHERE vessel_id = 'model-k'")
+        con.execute("UPDATE kt_estimates SET K_full_scale = K, T_full_scale = T WHERE vessel_id = 'ship-a'")
+    finally:
+        con.close()
+    stored = page_tables(_page(copy))
+    check(stored)
+    assert stored["kt-table"] == tables["kt-table"]
+
+
+def test_a_fleet_of_full_scale_ships_shows_no_model_columns(sample_run):
+    """With no model test in the fleet the overview and K, T table keep their plain columns."""
+    out, _ = sample_run
+    data = fleet_report.load_report_data(out)
+    tables = page_tables(fleet_report.render_html(data))
+    assert "scale" not in tables["vessels-table"][0] and "Lpp [m]" in tables["vessels-table"][0]
+    assert "K [1/s]" in tables["kt-table"][0] and "K full scale [1/s]" not in tables["kt-table"][0]
+    assert 'id="model-tests"' not in fleet_report.render_html(data)
+
+
+LONG_TRIAL = "zz10_" + "x" * 230    # a 235-character trial id (tests/test_archive_identity.py's file name)
+LONG_VESSEL = "ship-" + "y" * 200
+
+
+@pytest.mark.parametrize("name, draw", [
+    ("imo", lambda: fleet_figures.figure_imo_margins(pd.DataFrame(
+        {"trial_id": [LONG_TRIAL, "zz20"], "first_margin_deg": [3.0, -1.0], "second_margin_deg": [5.0, 2.0]}))),
+    ("kt", lambda: fleet_figures.figure_kt_hull_form(pd.DataFrame(
+        {"vessel_id": [LONG_VESSEL], "hull_form": ["cargo"], "K_prime": [2.0], "T_prime": [2.5]}))),
+    ("j", lambda: fleet_figures.figure_j_ranking(pd.DataFrame(
+        {"vessel_id": [LONG_VESSEL], "J_optimal": [1.0], "J_given": [2.0]}))),
+    ("gaps", lambda: fleet_figures.figure_gap_chain(pd.DataFrame(
+        {"step": [0], "effect": ["base " + "z" * 200], "gap_before_deg": [1.0], "gap_after_deg": [0.5]}), "v")),
+])
+def test_long_ids_leave_the_figures_laid_out(name, draw):
+    """A 235-character trial id (legal: tests/test_archive_identity.py) as a tick or legend label
+    made matplotlib give up the layout ("constrained_layout not applied because axes sizes
+    collapsed to zero", on every fleet run with such a file): ids are cut in the middle in the
+    figures, the tables keep them whole."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        svg = draw()
+    texts = re.findall(r"<!-- (.*?) -->", svg)
+    whole = [t for t in texts if LONG_TRIAL in t or LONG_VESSEL in t or "z" * 200 in t]
+    assert whole == [], whole
+    cut = [t for t in texts if "…" in t]
+    assert cut and all(len(t.split(" (")[0]) <= fleet_figures.LABEL_CHARS for t in cut), cut

@@ -108,8 +108,14 @@ def load_report_data(out_dir: Path) -> ReportData:
         trial_cols = _columns(con, "trials")
         loading_col = next((c for c in LOADING_COLUMNS if c in trial_cols), None)
         loading_sql = f'CAST(t."{loading_col}" AS VARCHAR)' if loading_col else "NULL::VARCHAR"
-        vessels = con.execute("""
+        # schema 4: vessels.scale_ratio; a database of an older version reads as full scale
+        lam = "coalesce(v.scale_ratio, 1.0)" if "scale_ratio" in _columns(con, "vessels") else "1.0"
+        kt_cols = _columns(con, "kt_estimates")
+        full_k, full_t = (("k.K_full_scale", "k.T_full_scale") if "K_full_scale" in kt_cols else ("NULL", "NULL"))
+        vessels = con.execute(f"""
             SELECT v.vessel_id, v.name, v.hull_form, v.block_coefficient, v.lpp_m, v.speed_kn,
+                   {lam}                                                  AS scale_ratio,
+                   v.lpp_m * {lam}                                        AS lpp_full_scale_m,
                    count(t.trial_id)                                      AS n_trials,
                    count(t.trial_id) FILTER (WHERE t.kind = 'zigzag')      AS n_zigzags,
                    count(t.trial_id) FILTER (WHERE t.kind = 'course_keeping') AS n_course_keeping,
@@ -133,7 +139,11 @@ def load_report_data(out_dir: Path) -> ReportData:
             SELECT t.vessel_id, t.trial_id, v.hull_form, CAST(t.trial_date AS VARCHAR) AS trial_date,
                    {loading_sql} AS loading,
                    z.rudder_nominal_deg, z.trigger_nominal_deg,
-                   k.K_prime, k.T_prime
+                   k.K_prime, k.T_prime, k.K, k.T, {lam} AS scale_ratio,
+                   -- Froude scaling (docs/report.md): K / sqrt(lambda), T sqrt(lambda); the stored
+                   -- full-scale values when the identification wrote them
+                   coalesce({full_k}, k.K / sqrt({lam}))                  AS K_full_scale,
+                   coalesce({full_t}, k.T * sqrt({lam}))                  AS T_full_scale
             FROM kt_estimates AS k
             JOIN trials AS t ON t.vessel_id = k.vessel_id AND t.trial_id = k.trial_id
             JOIN vessels AS v ON v.vessel_id = t.vessel_id
@@ -147,7 +157,7 @@ def load_report_data(out_dir: Path) -> ReportData:
                    z.imo_first_limit_deg - z.imo_first_overshoot_deg   AS first_margin_deg,
                    z.imo_second_overshoot_deg, z.imo_second_limit_deg,
                    z.imo_second_limit_deg - z.imo_second_overshoot_deg AS second_margin_deg,
-                   z.imo_pass, z.imo_reason
+                   z.imo_pass, z.imo_reason, z.l_over_v_s
             FROM zigzag_characteristics AS z
             JOIN trials AS t ON t.vessel_id = z.vessel_id AND t.trial_id = z.trial_id
             ORDER BY z.vessel_id, z.rudder_nominal_deg, z.trial_id""").df()

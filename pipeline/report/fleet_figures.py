@@ -13,11 +13,28 @@ import re
 
 import pandas as pd
 
+from seatrial.physics.imo import zigzag_label
 from seatrial.report.fleet_data import UNKNOWN_LOADING, is_missing
 
 _MARKERS = ["o", "s", "^", "D", "v", "P", "X", "<", ">", "h", "*", "p"]
 _COLOURS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#17becf",
             "#7f7f7f", "#bcbd22"]
+
+
+#: the longest id a figure prints in full; longer ones are cut in the middle (the tables beside
+#: the figures carry the whole id). A 235-character trial id as a tick label took the whole
+#: width and made matplotlib's constrained layout give up ("axes sizes collapsed to zero").
+LABEL_CHARS = 36
+
+
+def short_label(text, max_chars: int = LABEL_CHARS) -> str:
+    """``text`` as it fits a figure: unchanged up to ``max_chars`` characters, else its start
+    and end around an ellipsis (ids differ at either end: ``v0001-…``, ``…-zz20-port``)."""
+    text = str(text)
+    if len(text) <= max_chars:
+        return text
+    head = (max_chars - 1) // 2
+    return f"{text[:head]}…{text[-(max_chars - 1 - head):]}"
 
 
 def _new_figure(width_in: float, height_in: float):
@@ -71,7 +88,7 @@ def figure_kt_hull_form(kt: pd.DataFrame) -> str:
         form = d["hull_form"].iloc[0]
         colour = _COLOURS[forms.index(form) % len(_COLOURS)]
         ax.scatter(d["T_prime"], d["K_prime"], marker=_MARKERS[vi % len(_MARKERS)], s=55, color=colour,
-                   edgecolor="black", linewidth=0.6, label=f"{vid} ({form})", zorder=3)
+                   edgecolor="black", linewidth=0.6, label=f"{short_label(vid)} ({form})", zorder=3)
     ax.set_xlabel("T′ = T U / L  [-]")
     ax.set_ylabel("K′ = K L / U  [-]")
     ax.grid(True, color="#ddd", zorder=0)
@@ -80,23 +97,24 @@ def figure_kt_hull_form(kt: pd.DataFrame) -> str:
     return _svg(fig, name)
 
 
-def _zigzag_label(rudder: float, trigger: float) -> str:
-    if is_missing(rudder) or is_missing(trigger):
-        return "zigzag"
-    return f"{rudder:.0f}/{trigger:.0f}"
+def zigzag_names(rudder, trigger) -> list[str]:
+    """The name of each zigzag, rudder/trigger (``seatrial.physics.imo.zigzag_label``: "10/5",
+    "20/10", "15/1.4"); "zigzag" when an angle is unknown."""
+    return [zigzag_label(None if is_missing(r) else r, None if is_missing(t) else t) or "zigzag"
+            for r, t in zip(rudder, trigger)]
 
 
 def figure_kt_dates(kt_vessel: pd.DataFrame, vessel_id: str) -> str:
-    """One vessel's K′ and T′ [-] against the trial date; colour = zigzag type (10/10, 20/20),
+    """One vessel's K′ and T′ [-] against the trial date; colour = zigzag (rudder/trigger: 10/5, 20/10),
     marker = loading condition (``unknown`` when the sidecar does not give it)."""
     name = f"fig-kt-dates-{vessel_id}"
     d = kt_vessel.copy()
     d["date"] = pd.to_datetime(d["trial_date"], errors="coerce")
     d = d[d["date"].notna()]
     if d.empty:
-        return _empty_figure(name, f"{vessel_id}: no dated zigzag trial (sidecar `date`)")
+        return _empty_figure(name, f"{short_label(vessel_id, 60)}: no dated zigzag trial (sidecar `date`)")
     d["loading"] = d["loading"].fillna(UNKNOWN_LOADING).replace("", UNKNOWN_LOADING)
-    d["zz"] = [_zigzag_label(r, t) for r, t in zip(d["rudder_nominal_deg"], d["trigger_nominal_deg"])]
+    d["zz"] = zigzag_names(d["rudder_nominal_deg"], d["trigger_nominal_deg"])
     import matplotlib.dates as mdates
 
     fig = _new_figure(5.6, 2.6)
@@ -132,7 +150,7 @@ def figure_kt_dates(kt_vessel: pd.DataFrame, vessel_id: str) -> str:
             ax.set_xlim(t0 - pd.Timedelta(days=15), t0 + pd.Timedelta(days=15))
     fig.legend(*axes[0].get_legend_handles_labels(), fontsize=7, loc="outside lower center", ncol=3,
                frameon=False)
-    fig.suptitle(f"{vessel_id}: K′ and T′ by trial date", fontsize=10)
+    fig.suptitle(f"{short_label(vessel_id, 60)}: K′ and T′ by trial date", fontsize=10)
     return _svg(fig, name)
 
 
@@ -156,7 +174,7 @@ def figure_imo_margins(imo: pd.DataFrame) -> str:
                 hatch=hatch, label=lab)
     ax.axvline(0, color="black", linewidth=1)
     ax.set_yticks(y)
-    ax.set_yticklabels(d["trial_id"], fontsize=7)
+    ax.set_yticklabels([short_label(t) for t in d["trial_id"]], fontsize=7)
     ax.invert_yaxis()
     ax.set_xlabel("margin = IMO limit − overshoot angle  [deg]   (below 0: fails)")
     ax.grid(True, axis="x", color="#ddd")
@@ -185,7 +203,7 @@ def figure_j_ranking(ranking: pd.DataFrame) -> str:
     ax.barh([v + h / 2 for v in y], ranking["J_given"].astype(float).fillna(0.0), height=h, color="#ff7f0e",
             edgecolor="black", linewidth=0.4, label="given autopilot")
     ax.set_yticks(y)
-    ax.set_yticklabels(ranking["vessel_id"], fontsize=8)
+    ax.set_yticklabels([short_label(v) for v in ranking["vessel_id"]], fontsize=8)
     ax.invert_yaxis()
     ax.set_xlabel("predicted J  [% of propulsion power lost to steering]")
     ax.grid(True, axis="x", color="#ddd")
@@ -198,9 +216,9 @@ def figure_gap_chain(chain: pd.DataFrame, vessel_id: str) -> str:
     (step 0 = first-order Nomoto). Columns: step, effect, gap_before_deg, gap_after_deg."""
     name = f"fig-gaps-{vessel_id}"
     if chain is None or chain.empty:
-        return _empty_figure(name, f"{vessel_id}: no model-gap chain")
+        return _empty_figure(name, f"{short_label(vessel_id, 60)}: no model-gap chain")
     c = chain.sort_values("step")
-    labels = [f"{int(s)}: {e}" for s, e in zip(c["step"], c["effect"])]
+    labels = [short_label(f"{int(s)}: {e}") for s, e in zip(c["step"], c["effect"])]
     fig = _new_figure(7.5, 1.1 + 0.4 * len(c))
     ax = fig.add_subplot()
     y = list(range(len(c)))

@@ -97,6 +97,10 @@ def _f(digits: int):
     return lambda v: f"{float(v):.{digits}f}"
 
 
+def _g(digits: int):
+    return lambda v: f"{float(v):#.{digits}g}"
+
+
 def section_overview(data: ReportData) -> str:
     fc = data.file_counts
     n_of = lambda **kw: int(fc.loc[(fc[list(kw)] == pd.Series(kw)).all(axis=1), "n"].sum())  # noqa: E731
@@ -114,14 +118,42 @@ def section_overview(data: ReportData) -> str:
                 f'<table id="last-run"><thead><tr>{head}</tr></thead><tbody><tr>{vals}</tr></tbody></table>')
     else:
         last = '<h3>Last run</h3><p id="last-run">No record of the last run (no runs table, no run_summary.json).</p>'
-    vtab = table(data.vessels, [("vessel_id", "vessel"), ("name", "name"), ("hull_form", "hull form"),
-                                ("block_coefficient", "C_B"), ("lpp_m", "Lpp [m]"), ("speed_kn", "speed [kn]"),
-                                ("n_trials", "trials"), ("n_zigzags", "zigzags"),
-                                ("n_course_keeping", "course keeping"), ("first_date", "first trial"),
-                                ("last_date", "last trial")],
-                 table_id="vessels-table", fmt={"block_coefficient": _f(3), "lpp_m": _f(1), "speed_kn": _f(2)})
+    vessels = data.vessels.copy()
+    models = model_tests(vessels)
+    cols = [("vessel_id", "vessel"), ("name", "name"), ("hull_form", "hull form"), ("block_coefficient", "C_B"),
+            ("lpp_m", "Lpp [m]"), ("speed_kn", "speed [kn]")]
+    if len(models):   # the particulars of a model test are the model's: say so beside them
+        vessels["scale"] = [scale_text(x) for x in vessels["scale_ratio"]]
+        cols = cols[:4] + [("scale", "scale"), ("lpp_m", "Lpp as tested [m]"),
+                           ("lpp_full_scale_m", "Lpp full scale [m]"), ("speed_kn", "speed as tested [kn]")]
+    cols += [("n_trials", "trials"), ("n_zigzags", "zigzags"), ("n_course_keeping", "course keeping"),
+             ("first_date", "first trial"), ("last_date", "last trial")]
+    vtab = table(vessels, cols, table_id="vessels-table",
+                 fmt={"block_coefficient": _f(3), "lpp_m": _f(2), "lpp_full_scale_m": _f(1), "speed_kn": _f(2)})
+    note = ""
+    if len(models):
+        items = "".join(f"<li><b>{esc(r.vessel_id)}</b>: a free-running model test at scale 1:{r.scale_ratio:g} "
+                        f"(λ = {r.scale_ratio:g}): model Lpp {r.lpp_m:.2f} m, full-scale Lpp "
+                        f"{r.lpp_full_scale_m:.1f} m.</li>" for r in models.itertuples())
+        note = ('<div class="note" id="model-tests"><p>Model tests. Their particulars and speeds are the model\'s; '
+                "this report also gives K and T at full scale (Froude scaling: K / √λ, T · √λ; K′ and T′ are the "
+                "same at both scales), and the IMO limits use the full-scale L/V (L/V of the model · √λ).</p>"
+                f"<ul>{items}</ul></div>")
     return section("overview", "Fleet overview",
-                   f'<div class="kpis">{kpi_html}</div>{last}<h3>Vessels</h3>{vtab}')
+                   f'<div class="kpis">{kpi_html}</div>{last}<h3>Vessels</h3>{note}{vtab}')
+
+
+def model_tests(vessels: pd.DataFrame) -> pd.DataFrame:
+    """The vessels that are model tests (scale_ratio λ > 1)."""
+    lam = pd.to_numeric(vessels.get("scale_ratio", pd.Series(dtype=float)), errors="coerce").fillna(1.0)
+    return vessels[lam > 1.0]
+
+
+def scale_text(scale_ratio) -> str:
+    """'full scale' for λ = 1 (or unknown), else 'model 1:λ'."""
+    if is_missing(scale_ratio) or float(scale_ratio) <= 1.0:
+        return "full scale"
+    return f"model 1:{float(scale_ratio):g}"
 
 
 def section_checks(data: ReportData) -> str:
@@ -153,8 +185,21 @@ def section_kt_hull_form(data: ReportData) -> str:
     intro = ("Non-dimensional Nomoto indices from the output-error fit of each zigzag trial. A fuller hull "
              "(higher C_B) usually has a larger T′ (slower to answer the rudder). Points of one vessel far "
              "apart mean its steering changed between trials (loading, speed, amplitude).")
-    return section("kt-hull-form", "K′ against T′ by hull form",
-                   figure(svg, "fig-kt-hull-form", "K′ against T′; colour = hull form, marker = vessel."), intro)
+    kt = data.kt.copy()
+    kt["zigzag"] = fleet_figures.zigzag_names(kt["rudder_nominal_deg"], kt["trigger_nominal_deg"])
+    cols = [("vessel_id", "vessel"), ("trial_id", "trial"), ("zigzag", "zigzag"), ("K_prime", "K′ [-]"),
+            ("T_prime", "T′ [-]")]
+    fmt = {"K_prime": _f(3), "T_prime": _f(3), "K": _g(4), "T": _g(4), "K_full_scale": _g(4), "T_full_scale": _g(4)}
+    if len(model_tests(data.vessels)):
+        kt["scale"] = [scale_text(x) for x in kt["scale_ratio"]]
+        cols += [("scale", "scale"), ("K", "K as tested [1/s]"), ("T", "T as tested [s]"),
+                 ("K_full_scale", "K full scale [1/s]"), ("T_full_scale", "T full scale [s]")]
+    else:
+        cols += [("K", "K [1/s]"), ("T", "T [s]")]
+    body = (figure(svg, "fig-kt-hull-form", "K′ against T′; colour = hull form, marker = vessel.")
+            + "<details><summary>K′, T′, K and T per zigzag trial</summary>"
+            + table(kt, cols, table_id="kt-table", fmt=fmt) + "</details>")
+    return section("kt-hull-form", "K′ against T′ by hull form", body, intro)
 
 
 def section_kt_dates(data: ReportData) -> str:
@@ -208,19 +253,22 @@ def section_imo(data: ReportData) -> str:
                table_id="imo-verdicts", fmt={"min_margin_deg": _f(1)},
                row_class=lambda r: "bad" if r["verdict"] == "FAIL" else "")
     imo = data.imo.copy()
-    imo["zigzag"] = [fleet_figures._zigzag_label(r, t) for r, t in zip(imo["rudder_nominal_deg"], imo["trigger_nominal_deg"])]
+    imo["zigzag"] = fleet_figures.zigzag_names(imo["rudder_nominal_deg"], imo["trigger_nominal_deg"])
     imo["verdict"] = [_verdict(p) for p in imo["imo_pass"]]
     tt = table(imo, [("vessel_id", "vessel"), ("trial_id", "trial"), ("zigzag", "zigzag"),
-                     ("imo_first_overshoot_deg", "1st overshoot [deg]"), ("imo_first_limit_deg", "limit [deg]"),
-                     ("first_margin_deg", "margin [deg]"), ("imo_second_overshoot_deg", "2nd overshoot [deg]"),
-                     ("imo_second_limit_deg", "limit [deg]"), ("second_margin_deg", "margin [deg]"),
+                     ("l_over_v_s", "L/V full scale [s]"),
+                     ("imo_first_overshoot_deg", "1st overshoot [deg]"), ("imo_first_limit_deg", "1st limit [deg]"),
+                     ("first_margin_deg", "1st margin [deg]"), ("imo_second_overshoot_deg", "2nd overshoot [deg]"),
+                     ("imo_second_limit_deg", "2nd limit [deg]"), ("second_margin_deg", "2nd margin [deg]"),
                      ("verdict", "verdict"), ("imo_reason", "reason")],
-               table_id="imo-trials", fmt={c: _f(1) for c in ("imo_first_overshoot_deg", "imo_first_limit_deg",
+               table_id="imo-trials", fmt={c: _f(1) for c in ("l_over_v_s", "imo_first_overshoot_deg", "imo_first_limit_deg",
                                                               "first_margin_deg", "imo_second_overshoot_deg",
                                                               "imo_second_limit_deg", "second_margin_deg")},
                row_class=lambda r: "bad" if r["verdict"] == "FAIL" else "")
     intro = ("IMO resolution MSC.137(76): the overshoot angles of the 10°/10° and 20°/20° zigzags must stay "
-             "below limits that depend on L/V. Margin = limit − overshoot; a negative margin fails.")
+             "below limits that depend on the ship's L/V (length / approach speed, at full scale: for a model test "
+             "the model's L/V · √λ). Margin = limit − overshoot; a negative margin fails. Other zigzags (10/5, "
+             "20/10, …) have no IMO limit and are not assessed.")
     return section("imo", "IMO manoeuvring margins",
                    f"<h3>Verdict per vessel</h3>{vt}"
                    + figure(fleet_figures.figure_imo_margins(data.imo), "fig-imo-margins", "IMO margin per zigzag trial.")

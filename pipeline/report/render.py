@@ -44,6 +44,7 @@ def one_line(summary) -> str:
 def print_run(console, summary) -> None:
     """The end-of-run report: per vessel, per trial K/T by method and IMO verdict,
     λ and J, model gaps, rejects with reasons."""
+    from seatrial.physics.imo import zigzag_label
     from seatrial.report import trace_data as reporting
     from seatrial.store import db
 
@@ -54,6 +55,9 @@ def print_run(console, summary) -> None:
     con = db.connect(Path(summary.out) / db.DB_NAME, read_only=True)
     try:
         frames = reporting.summary_frames(con)
+        # every zigzag named rudder/trigger (10/5, 20/10), as in the report and the narratives
+        labels = {(v, t): zigzag_label(r, g) for v, t, r, g in con.execute(
+            "SELECT vessel_id, trial_id, rudder_nominal_deg, trigger_nominal_deg FROM trials").fetchall()}
     finally:
         con.close()
     v = frames["vessels"]
@@ -67,8 +71,8 @@ def print_run(console, summary) -> None:
         rows = []
         for (vid, tid), g in kt.groupby(["vessel_id", "trial_id"], sort=True):
             first = g.iloc[0]
-            d = first["d"]
-            zz = f"{d:g}/{d:g} {first['first_side'] or ''}".strip() if pd.notna(d) else "-"
+            name = labels.get((vid, tid))
+            zz = f"{name} {first['first_side'] or ''}".strip() if name else "-"
             imo = {True: "pass", False: "FAIL"}.get(first["imo_pass"], "-") if pd.notna(first["imo_pass"]) else "-"
             for i, r in enumerate(g.sort_values("method", key=lambda m: m.map(method_order)).itertuples()):
                 ok = r.status == "ok"
