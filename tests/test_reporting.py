@@ -284,3 +284,16 @@ def test_long_ids_leave_the_figures_laid_out(name, draw):
     assert whole == [], whole
     cut = [t for t in texts if "…" in t]
     assert cut and all(len(t.split(" (")[0]) <= fleet_figures.LABEL_CHARS for t in cut), cut
+
+
+def test_imo_figure_of_a_large_fleet_has_one_bar_pair_per_vessel():
+    """Up to MAX_TRIAL_BARS trials the figure names each trial; beyond, each vessel with its
+    smallest margins (136 trials of 8 simulated vessels made a figure 3.7 m tall)."""
+    n = fleet_figures.MAX_TRIAL_BARS + 1
+    imo = pd.DataFrame({"vessel_id": [f"v{i % 3}" for i in range(n)], "trial_id": [f"t{i:03d}" for i in range(n)],
+                        "first_margin_deg": np.linspace(-2.0, 8.0, n), "second_margin_deg": np.linspace(1.0, 20.0, n)})
+    texts = re.findall(r"<!-- (.*?) -->", fleet_figures.figure_imo_margins(imo))
+    assert {"v0", "v1", "v2"} <= set(texts) and not any(t.startswith("t0") for t in texts), texts
+    assert any("smallest per vessel" in t for t in texts)
+    few = re.findall(r"<!-- (.*?) -->", fleet_figures.figure_imo_margins(imo.iloc[:5]))
+    assert {f"t{i:03d}" for i in range(5)} <= set(few) and any("per trial" in t for t in few)

@@ -27,6 +27,10 @@ _COLOURS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#
 LABEL_CHARS = 36
 
 
+#: the most trials the IMO figure draws one by one; a larger fleet gets one bar pair per vessel
+MAX_TRIAL_BARS = 40
+
+
 def short_label(text, max_chars: int = LABEL_CHARS) -> str:
     """``text`` as it fits a figure: unchanged up to ``max_chars`` characters, else its start
     and end around an ellipsis (ids differ at either end: ``v0001-…``, ``…-zz20-port``)."""
@@ -154,13 +158,19 @@ def figure_kt_dates(kt_vessel: pd.DataFrame, vessel_id: str) -> str:
     return _svg(fig, name)
 
 
-def figure_imo_margins(imo: pd.DataFrame) -> str:
+def figure_imo_margins(imo: pd.DataFrame, max_bars: int = MAX_TRIAL_BARS) -> str:
     """IMO margin = limit − overshoot [deg] per zigzag trial (first and second overshoot);
-    a negative bar fails MSC.137(76). Columns: trial_id, first_margin_deg, second_margin_deg."""
+    a negative bar fails MSC.137(76). Columns: vessel_id, trial_id, first_margin_deg,
+    second_margin_deg. More than ``max_bars`` trials: one bar pair per vessel, its smallest
+    margins (a fleet's hundreds of trials made a figure metres tall; the table lists each)."""
     name = "fig-imo-margins"
     d = imo[imo["first_margin_deg"].notna() | imo["second_margin_deg"].notna()] if imo is not None else imo
     if d is None or d.empty:
         return _empty_figure(name, "no zigzag trial with an IMO criterion")
+    labels, per = d["trial_id"], "per trial"
+    if len(d) > max_bars:
+        d = (d.groupby("vessel_id", sort=True)[["first_margin_deg", "second_margin_deg"]].min().reset_index())
+        labels, per = d["vessel_id"], "smallest per vessel"
     n = len(d)
     fig = _new_figure(7.5, 0.9 + 0.28 * n)
     ax = fig.add_subplot()
@@ -174,9 +184,9 @@ def figure_imo_margins(imo: pd.DataFrame) -> str:
                 hatch=hatch, label=lab)
     ax.axvline(0, color="black", linewidth=1)
     ax.set_yticks(y)
-    ax.set_yticklabels([short_label(t) for t in d["trial_id"]], fontsize=7)
+    ax.set_yticklabels([short_label(t) for t in labels], fontsize=7)
     ax.invert_yaxis()
-    ax.set_xlabel("margin = IMO limit − overshoot angle  [deg]   (below 0: fails)")
+    ax.set_xlabel(f"margin = IMO limit − overshoot angle  [deg], {per}   (below 0: fails)")
     ax.grid(True, axis="x", color="#ddd")
     from matplotlib.patches import Patch
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 import html
 import numbers
 import os
+from datetime import datetime
 from pathlib import Path
 
 import duckdb
@@ -50,15 +51,20 @@ SECTIONS = [
 
 # --------------------------------------------------------------------------- HTML assembly
 
-def esc(v) -> str:
-    """Escaped text of a cell: '' for NULL, floats to 4 significant digits."""
+def cell_text(v) -> str:
+    """Text of a cell (not escaped): '' for NULL, yes/no, floats to 4 significant digits."""
     if is_missing(v):
         return ""
     if isinstance(v, (bool, np.bool_)):
         return "yes" if v else "no"
     if isinstance(v, float):
-        return html.escape(f"{v:.4g}")
-    return html.escape(str(v))
+        return f"{v:.4g}"
+    return str(v)
+
+
+def esc(v) -> str:
+    """Escaped text of a cell (``cell_text``)."""
+    return html.escape(cell_text(v))
 
 
 def table(df: pd.DataFrame, columns: list[tuple[str, str]], *, table_id: str | None = None,
@@ -75,7 +81,7 @@ def table(df: pd.DataFrame, columns: list[tuple[str, str]], *, table_id: str | N
             v = row[col]
             text = html.escape(fmt[col](v)) if col in fmt and not is_missing(v) else esc(v)
             num = (' class="num"' if isinstance(v, numbers.Number) and not isinstance(v, (bool, np.bool_))
-                   else ' class="id"' if col in ("vessel_id", "trial_id") else "")
+                   else ' class="id"' if col in ("vessel_id", "trial_id", "path") else "")
             cells.append(f"<td{num}>{text}</td>")
         tr = f'<tr class="{html.escape(cls)}">' if cls else "<tr>"
         body.append(f'{tr}{"".join(cells)}</tr>')
@@ -112,10 +118,12 @@ def section_overview(data: ReportData) -> str:
     kpi_html = "".join(f'<div class="kpi"><span class="v">{esc(v)}</span><span class="k">{html.escape(k)}</span></div>'
                        for k, v in kpis)
     if data.last_run:
-        head = "".join(f"<th>{html.escape(str(k).replace('_', ' '))}</th>" for k in data.last_run)
-        vals = "".join(f"<td>{esc(v)}</td>" for v in data.last_run.values())
+        # key/value pairs, three to a row: one wide row of 15 columns ran off the page
+        pairs = [f"<th>{html.escape(str(k).replace('_', ' '))}</th><td>{html.escape(run_value(v))}</td>"
+                 for k, v in data.last_run.items()]
+        rows = "".join(f'<tr>{"".join(pairs[i:i + 3])}</tr>' for i in range(0, len(pairs), 3))
         last = (f'<h3>Last run <span class="small">(from {html.escape(data.last_run_source)})</span></h3>'
-                f'<table id="last-run"><thead><tr>{head}</tr></thead><tbody><tr>{vals}</tr></tbody></table>')
+                f'<table id="last-run" class="kv"><tbody>{rows}</tbody></table>')
     else:
         last = '<h3>Last run</h3><p id="last-run">No record of the last run (no runs table, no run_summary.json).</p>'
     vessels = data.vessels.copy()
@@ -129,7 +137,8 @@ def section_overview(data: ReportData) -> str:
     cols += [("n_trials", "trials"), ("n_zigzags", "zigzags"), ("n_course_keeping", "course keeping"),
              ("first_date", "first trial"), ("last_date", "last trial")]
     vtab = table(vessels, cols, table_id="vessels-table",
-                 fmt={"block_coefficient": _f(3), "lpp_m": _f(2), "lpp_full_scale_m": _f(1), "speed_kn": _f(2)})
+                 fmt={"block_coefficient": _f(3), "lpp_m": _f(2 if len(models) else 1), "lpp_full_scale_m": _f(1),
+                      "speed_kn": _f(2)})
     note = ""
     if len(models):
         items = "".join(f"<li><b>{esc(r.vessel_id)}</b>: a free-running model test at scale 1:{r.scale_ratio:g} "
@@ -141,6 +150,16 @@ def section_overview(data: ReportData) -> str:
                 f"<ul>{items}</ul></div>")
     return section("overview", "Fleet overview",
                    f'<div class="kpis">{kpi_html}</div>{last}<h3>Vessels</h3>{note}{vtab}')
+
+
+def run_value(v) -> str:
+    """A cell of the last run: times to the second in UTC, a list as its items ('none' if empty)."""
+    if isinstance(v, (pd.Timestamp, datetime)):
+        t = pd.Timestamp(v)
+        return (t.tz_convert("UTC") if t.tzinfo else t).strftime("%Y-%m-%d %H:%M:%S") + (" UTC" if t.tzinfo else "")
+    if isinstance(v, (list, tuple, np.ndarray)):
+        return ", ".join(str(x) for x in v) or "none"
+    return cell_text(v)
 
 
 def model_tests(vessels: pd.DataFrame) -> pd.DataFrame:
@@ -265,14 +284,21 @@ def section_imo(data: ReportData) -> str:
                                                               "first_margin_deg", "imo_second_overshoot_deg",
                                                               "imo_second_limit_deg", "second_margin_deg")},
                row_class=lambda r: "bad" if r["verdict"] == "FAIL" else "")
+    n_limited = int((imo["first_margin_deg"].notna() | imo["second_margin_deg"].notna()).sum())
+    # a fleet's hundreds of trials fold away under their count; a few stay open
+    per_trial = (tt if len(imo) <= fleet_figures.MAX_TRIAL_BARS
+                 else f"<details><summary>the {len(imo)} zigzag trials</summary>{tt}</details>")
     intro = ("IMO resolution MSC.137(76): the overshoot angles of the 10°/10° and 20°/20° zigzags must stay "
              "below limits that depend on the ship's L/V (length / approach speed, at full scale: for a model test "
              "the model's L/V · √λ). Margin = limit − overshoot; a negative margin fails. Other zigzags (10/5, "
              "20/10, …) have no IMO limit and are not assessed.")
     return section("imo", "IMO manoeuvring margins",
                    f"<h3>Verdict per vessel</h3>{vt}"
-                   + figure(fleet_figures.figure_imo_margins(data.imo), "fig-imo-margins", "IMO margin per zigzag trial.")
-                   + f"<h3>Per trial</h3>{tt}", intro)
+                   + figure(fleet_figures.figure_imo_margins(data.imo), "fig-imo-margins",
+                            "IMO margin per zigzag trial." if n_limited <= fleet_figures.MAX_TRIAL_BARS else
+                            f"The smallest IMO margin per vessel ({n_limited} zigzag trials with a limit: "
+                            "the table below lists each).")
+                   + f"<h3>Per trial</h3>{per_trial}", intro)
 
 
 def j_ranking(criterion: pd.DataFrame, constraint: str = "constant_speed") -> pd.DataFrame:
@@ -374,8 +400,8 @@ CSS = """
 body{font-family:"DejaVu Sans",Helvetica,Arial,sans-serif;margin:0;color:#222;background:#fff;font-size:14px}
 header{background:#16324f;color:#fff;padding:14px 24px}
 header h1{margin:0;font-size:22px} header p{margin:4px 0 0;font-size:12px;color:#cfd8e3}
-nav{padding:6px 24px;background:#eef2f6;border-bottom:1px solid #ccd;font-size:13px}
-nav a{margin-right:14px;color:#16324f}
+nav{padding:6px 24px;background:#eef2f6;border-bottom:1px solid #ccd;font-size:13px;display:flex;flex-wrap:wrap;gap:2px 0}
+nav a{margin-right:14px;color:#16324f;white-space:nowrap}
 main{padding:0 24px 40px;max-width:1100px}
 section{margin-top:26px} h2{border-bottom:2px solid #16324f;padding-bottom:3px;font-size:18px}
 h3{font-size:15px;margin:16px 0 6px}
