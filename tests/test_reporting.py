@@ -180,6 +180,20 @@ def test_every_zigzag_is_named_rudder_over_trigger(real_ships):
         assert re.search(rf"│ {re.escape(name)} ", row), row
 
 
+def test_figures_name_shared_trial_ids_by_vessel_and_do_not_zoom_into_noise(real_ships):
+    """Both vessels have a zz10-10 and a zz10-5: the IMO figure names each bar vessel: trial. All
+    ten estimates are K' = 2.0, T' = 2.5 to 0.1 % (one forward model): the K′-T′ figure shows them
+    as one cluster with plain ticks, not an offset "+2" and a 0.0002 grid."""
+    out, _ = real_ships
+    page = _page(out)
+    imo = _figure_texts(page, "fig-imo-margins")
+    assert {"model-k: zz10-10", "ship-a: zz10-10"} <= set(imo), imo
+    kt = _figure_texts(page, "fig-kt-hull-form")
+    assert not any(t.startswith(("+", "−", "-")) or "1e" in t for t in kt), kt
+    ticks = [float(t) for t in kt if re.fullmatch(r"\d+\.\d+", t)]
+    assert ticks and max(ticks) - min(ticks) > 0.1, ticks
+
+
 def test_zigzag_names_keep_a_measured_trigger():
     """The report's names are seatrial.physics.imo.zigzag_label's: a trigger that is not a whole
     degree keeps its tenth ("15/1.4", not "15/1"); unknown angles read "zigzag"."""

@@ -77,6 +77,15 @@ def _empty_figure(name: str, message: str) -> str:
     return _svg(fig, name)
 
 
+def _padded(values) -> tuple[float, float]:
+    """Axis limits around ``values``: 10 % of their range on each side, and at least ±5 % of
+    the largest magnitude, so near-equal values are drawn as equal."""
+    v = pd.to_numeric(pd.Series(values), errors="coerce").dropna()
+    lo, hi = float(v.min()), float(v.max())
+    pad = max(0.05 * max(abs(lo), abs(hi)), 0.1 * (hi - lo), 1e-3)
+    return lo - pad, hi + pad
+
+
 def figure_kt_hull_form(kt: pd.DataFrame) -> str:
     """K′ [-] against T′ [-] (output-error fits of every zigzag trial), colour = hull form,
     marker = vessel. Columns: vessel_id, hull_form, K_prime, T_prime, rudder_nominal_deg."""
@@ -96,6 +105,11 @@ def figure_kt_hull_form(kt: pd.DataFrame) -> str:
     ax.set_xlabel("T′ = T U / L  [-]")
     ax.set_ylabel("K′ = K L / U  [-]")
     ax.grid(True, color="#ddd", zorder=0)
+    # plain tick values, and no zoom into the noise of near-equal estimates (a "+2" offset and
+    # ticks of 0.0002 read as a spread that is not there)
+    ax.ticklabel_format(useOffset=False)
+    ax.set_xlim(*_padded(kt["T_prime"]))
+    ax.set_ylim(*_padded(kt["K_prime"]))
     ax.legend(fontsize=8, loc="best", title="vessel (hull form)", title_fontsize=8)
     ax.set_title("Nomoto indices per zigzag trial (output-error fit)", fontsize=10)
     return _svg(fig, name)
@@ -145,9 +159,8 @@ def figure_kt_dates(kt_vessel: pd.DataFrame, vessel_id: str) -> str:
             ax.xaxis.set_major_locator(mdates.AutoDateLocator(minticks=3, maxticks=6))
         ax.xaxis.set_major_formatter(mdates.DateFormatter("%Y-%m-%d"))
         ax.tick_params(axis="x", labelsize=8)
-        lo, hi = d[col].min(), d[col].max()
-        pad = max(0.05 * abs(hi), 0.1 * (hi - lo), 1e-3)
-        ax.set_ylim(lo - pad, hi + pad)
+        ax.ticklabel_format(axis="y", useOffset=False)
+        ax.set_ylim(*_padded(d[col]))
     if d["date"].nunique() == 1:
         t0 = d["date"].iloc[0]
         for ax in axes:
@@ -167,7 +180,12 @@ def figure_imo_margins(imo: pd.DataFrame, max_bars: int = MAX_TRIAL_BARS) -> str
     d = imo[imo["first_margin_deg"].notna() | imo["second_margin_deg"].notna()] if imo is not None else imo
     if d is None or d.empty:
         return _empty_figure(name, "no zigzag trial with an IMO criterion")
-    labels, per = d["trial_id"], "per trial"
+    # trial ids repeat across vessels (every vessel folder may name its logs zz10.nmea): then
+    # each bar is named vessel: trial
+    same = "vessel_id" in d and d["trial_id"].duplicated().any()
+    labels = ([f"{short_label(v, 18)}: {t}" for v, t in zip(d["vessel_id"], d["trial_id"])] if same
+              else d["trial_id"])
+    per = "per trial"
     if len(d) > max_bars:
         d = (d.groupby("vessel_id", sort=True)[["first_margin_deg", "second_margin_deg"]].min().reset_index())
         labels, per = d["vessel_id"], "smallest per vessel"
