@@ -254,10 +254,14 @@ def test_model_test_shows_full_scale_k_t_and_full_scale_imo_limits(real_ships, t
         con.execute(f"UPDATE kt_estimates SET K_full_scale = K / sqrt({LAMBDA}), T_full_scale = T * sqrt({LAMBDA}) "
                     "WHERE vessel_id = 'model-k'")
         con.execute("UPDATE kt_estimates SET K_full_scale = K, T_full_scale = T WHERE vessel_id = 'ship-a'")
+        con.execute("UPDATE kt_estimates SET speed_mps = 1.18 WHERE vessel_id = 'model-k'")  # the U of K', T'
     finally:
         con.close()
     stored = page_tables(_page(copy))
     check(stored)
+    speed = "U of K′, T′ [m/s]"
+    assert speed not in tables["kt-table"][0]     # not stored yet: no column of blanks
+    assert [r.pop(speed) for r in stored["kt-table"]] == [""] * 3 + ["1.180"] * 3
     assert stored["kt-table"] == tables["kt-table"]
 
 

@@ -112,6 +112,7 @@ def load_report_data(out_dir: Path) -> ReportData:
         lam = "coalesce(v.scale_ratio, 1.0)" if "scale_ratio" in _columns(con, "vessels") else "1.0"
         kt_cols = _columns(con, "kt_estimates")
         full_k, full_t = (("k.K_full_scale", "k.T_full_scale") if "K_full_scale" in kt_cols else ("NULL", "NULL"))
+        speed = "k.speed_mps" if "speed_mps" in kt_cols else "NULL::DOUBLE"   # the U of K', T' (schema 4)
         vessels = con.execute(f"""
             SELECT v.vessel_id, v.name, v.hull_form, v.block_coefficient, v.lpp_m, v.speed_kn,
                    {lam}                                                  AS scale_ratio,
@@ -139,7 +140,7 @@ def load_report_data(out_dir: Path) -> ReportData:
             SELECT t.vessel_id, t.trial_id, v.hull_form, CAST(t.trial_date AS VARCHAR) AS trial_date,
                    {loading_sql} AS loading,
                    z.rudder_nominal_deg, z.trigger_nominal_deg,
-                   k.K_prime, k.T_prime, k.K, k.T, {lam} AS scale_ratio,
+                   k.K_prime, k.T_prime, k.K, k.T, {speed} AS speed_mps, {lam} AS scale_ratio,
                    -- Froude scaling (docs/report.md): K / sqrt(lambda), T sqrt(lambda); the stored
                    -- full-scale values when the identification wrote them
                    coalesce({full_k}, k.K / sqrt({lam}))                  AS K_full_scale,

@@ -209,6 +209,9 @@ def section_kt_hull_form(data: ReportData) -> str:
     cols = [("vessel_id", "vessel"), ("trial_id", "trial"), ("zigzag", "zigzag"), ("K_prime", "K′ [-]"),
             ("T_prime", "T′ [-]")]
     fmt = {"K_prime": _f(3), "T_prime": _f(3), "K": _g(4), "T": _g(4), "K_full_scale": _g(4), "T_full_scale": _g(4)}
+    if kt["speed_mps"].notna().any():   # the speed K′ and T′ were made nondimensional with
+        cols.append(("speed_mps", "U of K′, T′ [m/s]"))
+        fmt["speed_mps"] = _f(3)
     if len(model_tests(data.vessels)):
         kt["scale"] = [scale_text(x) for x in kt["scale_ratio"]]
         cols += [("scale", "scale"), ("K", "K as tested [1/s]"), ("T", "T as tested [s]"),
