@@ -315,3 +315,21 @@ def test_imo_figure_of_a_large_fleet_has_one_bar_pair_per_vessel():
     assert any("smallest per vessel" in t for t in texts)
     few = re.findall(r"<!-- (.*?) -->", fleet_figures.figure_imo_margins(imo.iloc[:5]))
     assert {f"t{i:03d}" for i in range(5)} <= set(few) and any("per trial" in t for t in few)
+
+
+def test_kt_figure_of_a_fleet_names_hull_forms():
+    """50 vessels (the fleet bench's size) gave a legend of 50 entries, taller than the axes:
+    "constrained_layout not applied" on every fleet run. Beyond MAX_LEGEND_VESSELS vessels the
+    legend names the hull forms with their vessel counts."""
+    rng = np.random.default_rng(1)
+    forms = ["tanker", "bulker", "cargo", "roro", "ferry"]
+    kt = pd.DataFrame({"vessel_id": [f"v{i:04d}" for i in range(50) for _ in range(17)],
+                       "hull_form": [forms[i % 5] for i in range(50) for _ in range(17)],
+                       "K_prime": rng.uniform(1, 3, 850), "T_prime": rng.uniform(1, 4, 850)})
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        texts = re.findall(r"<!-- (.*?) -->", fleet_figures.figure_kt_hull_form(kt))
+    assert {f"{f} (10 vessels)" for f in forms} <= set(texts) and "hull form (50 vessels)" in texts, texts
+    assert not any(t.startswith("v00") for t in texts)
+    few = re.findall(r"<!-- (.*?) -->", fleet_figures.figure_kt_hull_form(kt[kt["vessel_id"] < "v0003"]))
+    assert {"v0000 (tanker)", "v0001 (bulker)", "v0002 (cargo)"} <= set(few), few

@@ -27,6 +27,8 @@ _COLOURS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#
 LABEL_CHARS = 36
 
 
+#: the most vessels the K′-T′ legend names one by one; a larger fleet's legend names hull forms
+MAX_LEGEND_VESSELS = 12
 #: the most trials the IMO figure draws one by one; a larger fleet gets one bar pair per vessel
 MAX_TRIAL_BARS = 40
 
@@ -86,9 +88,10 @@ def _padded(values) -> tuple[float, float]:
     return lo - pad, hi + pad
 
 
-def figure_kt_hull_form(kt: pd.DataFrame) -> str:
+def figure_kt_hull_form(kt: pd.DataFrame, max_vessels: int = MAX_LEGEND_VESSELS) -> str:
     """K′ [-] against T′ [-] (output-error fits of every zigzag trial), colour = hull form,
-    marker = vessel. Columns: vessel_id, hull_form, K_prime, T_prime, rudder_nominal_deg."""
+    marker = vessel; with more than ``max_vessels`` vessels colour and marker = hull form.
+    Columns: vessel_id, hull_form, K_prime, T_prime."""
     name = "fig-kt-hull-form"
     if kt is None or kt.empty:
         return _empty_figure(name, "no zigzag trial with an identified K′, T′")
@@ -96,12 +99,21 @@ def figure_kt_hull_form(kt: pd.DataFrame) -> str:
     ax = fig.add_subplot()
     forms = list(dict.fromkeys(kt["hull_form"]))
     vessels = list(dict.fromkeys(kt["vessel_id"]))
-    for vi, vid in enumerate(vessels):
-        d = kt[kt["vessel_id"] == vid]
-        form = d["hull_form"].iloc[0]
-        colour = _COLOURS[forms.index(form) % len(_COLOURS)]
-        ax.scatter(d["T_prime"], d["K_prime"], marker=_MARKERS[vi % len(_MARKERS)], s=55, color=colour,
-                   edgecolor="black", linewidth=0.6, label=f"{short_label(vid)} ({form})", zorder=3)
+    if len(vessels) <= max_vessels:
+        for vi, vid in enumerate(vessels):
+            d = kt[kt["vessel_id"] == vid]
+            form = d["hull_form"].iloc[0]
+            colour = _COLOURS[forms.index(form) % len(_COLOURS)]
+            ax.scatter(d["T_prime"], d["K_prime"], marker=_MARKERS[vi % len(_MARKERS)], s=55, color=colour,
+                       edgecolor="black", linewidth=0.6, label=f"{short_label(vid)} ({form})", zorder=3)
+        legend_title = "vessel (hull form)"
+    else:   # a fleet: one entry per hull form (50 vessel entries were taller than the axes)
+        for fi, form in enumerate(forms):
+            d = kt[kt["hull_form"] == form]
+            ax.scatter(d["T_prime"], d["K_prime"], marker=_MARKERS[fi % len(_MARKERS)], s=30,
+                       color=_COLOURS[fi % len(_COLOURS)], edgecolor="black", linewidth=0.4, alpha=0.8,
+                       label=f"{short_label(form)} ({d['vessel_id'].nunique()} vessels)", zorder=3)
+        legend_title = f"hull form ({len(vessels)} vessels)"
     ax.set_xlabel("T′ = T U / L  [-]")
     ax.set_ylabel("K′ = K L / U  [-]")
     ax.grid(True, color="#ddd", zorder=0)
@@ -110,7 +122,7 @@ def figure_kt_hull_form(kt: pd.DataFrame) -> str:
     ax.ticklabel_format(useOffset=False)
     ax.set_xlim(*_padded(kt["T_prime"]))
     ax.set_ylim(*_padded(kt["K_prime"]))
-    ax.legend(fontsize=8, loc="best", title="vessel (hull form)", title_fontsize=8)
+    ax.legend(fontsize=8, loc="best", title=legend_title, title_fontsize=8)
     ax.set_title("Nomoto indices per zigzag trial (output-error fit)", fontsize=10)
     return _svg(fig, name)
 
