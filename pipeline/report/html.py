@@ -218,7 +218,9 @@ def section_kt_hull_form(data: ReportData) -> str:
                  ("K_full_scale", "K full scale [1/s]"), ("T_full_scale", "T full scale [s]")]
     else:
         cols += [("K", "K [1/s]"), ("T", "T [s]")]
-    body = (figure(svg, "fig-kt-hull-form", "K′ against T′; colour = hull form, marker = vessel.")
+    by_form = kt["vessel_id"].nunique() > fleet_figures.MAX_LEGEND_VESSELS
+    caption = "K′ against T′; " + ("colour and marker = hull form." if by_form else "colour = hull form, marker = vessel.")
+    body = (figure(svg, "fig-kt-hull-form", caption)
             + "<details><summary>K′, T′, K and T per zigzag trial</summary>"
             + table(kt, cols, table_id="kt-table", fmt=fmt) + "</details>")
     return section("kt-hull-form", "K′ against T′ by hull form", body, intro)
