@@ -99,12 +99,13 @@ def real_ships(tmp_path_factory):
 
 
 class _Tables(HTMLParser):
-    """The cells of every <table id=...> of a page: id -> (headers, rows of cell texts)."""
+    """The cells of every <table id=...> with a <thead>: id -> (headers, rows of cell texts)."""
 
     def __init__(self):
         super().__init__()
         self.tables: dict[str, tuple[list[str], list[list[str]]]] = {}
         self._id = None
+        self._head = False
         self._cell = None
         self._row = None
 
@@ -113,6 +114,8 @@ class _Tables(HTMLParser):
         if tag == "table" and a.get("id"):
             self._id = a["id"]
             self.tables[self._id] = ([], [])
+        elif self._id and tag == "thead":
+            self._head = True
         elif self._id and tag == "tr":
             self._row = []
         elif self._id and tag in ("td", "th"):
@@ -121,12 +124,17 @@ class _Tables(HTMLParser):
     def handle_endtag(self, tag):
         if tag == "table":
             self._id = None
+        elif self._id and tag == "thead":
+            self._head = False
         elif self._id and tag in ("td", "th") and self._cell is not None:
             self._row.append("".join(self._cell).strip())
             self._cell = None
         elif self._id and tag == "tr" and self._row is not None:
             head, rows = self.tables[self._id]
-            (rows if head else head).extend([self._row] if head else self._row)
+            if self._head:
+                head.extend(self._row)
+            else:
+                rows.append(self._row)
             self._row = None
 
     def handle_data(self, data):
@@ -135,11 +143,13 @@ class _Tables(HTMLParser):
 
 
 def page_tables(page: str) -> dict[str, list[dict[str, str]]]:
-    """id -> rows as {header: cell}."""
+    """id -> rows as {header: cell}, for the tables with a header row."""
     p = _Tables()
     p.feed(page)
     out = {}
     for tid, (head, rows) in p.tables.items():
+        if not head:
+            continue
         assert len(set(head)) == len(head), f"{tid}: a header twice: {head}"
         out[tid] = [dict(zip(head, r)) for r in rows]
     return out
