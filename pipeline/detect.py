@@ -130,6 +130,10 @@ class Detection:
     characteristics: dict | None = None                         # zigzag_characteristics row
     segments: list[tuple[float, float]] = field(default_factory=list)  # course keeping (t0, t1) [s]
     warnings: list[str] = field(default_factory=list)
+    # the trial's one speed U0 [m/s] for K', T' and its source 'measured' | 'nominal', set by the
+    # trial worker (seatrial.physics.speed.approach_speed; docs/conventions.md §5)
+    approach_speed_mps: float | None = None
+    approach_speed_source: str | None = None
 
 
 # --------------------------------------------------------------------------- small helpers

@@ -64,6 +64,7 @@ from __future__ import annotations
 
 import logging
 import math
+from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
@@ -73,6 +74,7 @@ from scipy.signal import lfilter
 from seatrial.physics.grid import resample, uniform_grid
 from seatrial.physics.journee import event_zigzag, quick_method, zigzag_characteristics
 from seatrial.physics.nomoto import foh_coefficients
+from seatrial.physics.speed import full_scale_kt
 from seatrial.rows import finite_or_none
 from seatrial.vessel import Vessel
 
@@ -101,10 +103,46 @@ def implausible_reason(K_prime, T_prime) -> str | None:
     return "implausible: " + " and ".join(parts) + " (the physical range of ships; not a ship's yaw response)"
 
 
-def _row(method, vessel, K=math.nan, T=math.nan, dr=math.nan, K_se=None, T_se=None, dr_se=None,
+@dataclass(frozen=True)
+class Scales:
+    """What makes a trial's K, T nondimensional and full scale: L [m] (vessel.toml ``lpp_m``),
+    the trial's one speed U [m/s] (its approach speed, seatrial.physics.speed.approach_speed;
+    the nominal vessel.toml speed only as the flagged fallback) and lambda = ship / model
+    length (``scale_ratio``). ``flag``: the kt_estimates flag of a nominal speed."""
+
+    lpp_m: float
+    speed_mps: float
+    scale_ratio: float = 1.0
+    speed_source: str | None = None
+    flag: str | None = None
+
+
+def trial_scales(vessel: Vessel | None, detection=None, speed_mps: float | None = None) -> Scales:
+    """The Scales of a trial: U = ``speed_mps`` when given, else the detection's approach speed
+    (``approach_speed_mps``, set by the trial worker), else the nominal vessel.toml speed
+    (source 'nominal', flagged). Without a vessel L and U are NaN (K', T' left NULL)."""
+    if vessel is None:
+        return Scales(math.nan, math.nan)
+    lam = float(getattr(vessel, "scale_ratio", 1.0) or 1.0)
+    if speed_mps is not None and math.isfinite(speed_mps) and speed_mps > 0:
+        src = "given"
+    else:
+        speed_mps = getattr(detection, "approach_speed_mps", None)
+        src = getattr(detection, "approach_speed_source", None) or "measured"
+    if speed_mps is None or not (math.isfinite(speed_mps) and speed_mps > 0):
+        speed_mps, src = vessel.speed_mps, "nominal"
+    flag = None
+    if src == "nominal":
+        flag = (f"K', T' with the nominal vessel.toml speed {vessel.speed_mps:.3f} m/s (no measured "
+                f"approach speed)")
+    return Scales(float(vessel.lpp_m), float(speed_mps), lam, src, flag)
+
+
+def _row(method, sc: Scales, K=math.nan, T=math.nan, dr=math.nan, K_se=None, T_se=None, dr_se=None,
          rms=None, n=None, iterations=None, status="ok", reason=None, flags=()):
-    L = vessel.lpp_m if vessel is not None else math.nan
-    U = vessel.speed_mps if vessel is not None else math.nan
+    """One kt_estimates row; K' = K L/U, T' = T U/L with the trial's one speed ``sc.speed_mps``
+    (stored as ``speed_mps``), K, T at full scale by Froude scaling (physics.speed.full_scale_kt)."""
+    L, U = sc.lpp_m, sc.speed_mps
     ok = status == "ok"
 
     c = finite_or_none
@@ -121,6 +159,8 @@ def _row(method, vessel, K=math.nan, T=math.nan, dr=math.nan, K_se=None, T_se=No
         why = implausible_reason(kp, tp)
         if why:
             status, ok, reason = "implausible", False, why
+    Kf, Tf = full_scale_kt(float(K), float(T), sc.scale_ratio) if ok else (None, None)
+    flags = list(flags) + ([sc.flag] if sc.flag and ok else [])
     return {
         "method": method, "K": c(K) if ok else None, "T": c(T) if ok else None,
         "delta_r": c(dr) if ok else None,
@@ -130,24 +170,25 @@ def _row(method, vessel, K=math.nan, T=math.nan, dr=math.nan, K_se=None, T_se=No
         "n_samples": int(n) if n is not None else None,
         "iterations": int(iterations) if iterations is not None else None,
         "status": status, "reason": reason, "flags": "; ".join(flags) or None,
+        "speed_mps": c(U), "K_full_scale": c(Kf), "T_full_scale": c(Tf),
     }
 
 
 # --------------------------------------------------------------------------- method 1
-def _quick(ch, vessel):
+def _quick(ch, sc):
     if ch is None or ch.get("t_p_ideal_s") is None or ch.get("y_a_ideal_deg") is None:
-        return _row("journee_quick", vessel, status="not_applicable",
+        return _row("journee_quick", sc, status="not_applicable",
                     reason="no complete zigzag period to take t_p and y_a from"), None
     a = ch["trigger_nominal_deg"] / ch["d_a_deg"]
     q = quick_method(ch["t_p_ideal_s"], ch["y_a_ideal_deg"], ch["d_a_deg"], ch["t_r_s"], a=a)
     if not q.ok:
-        return _row("journee_quick", vessel, status="failed", reason=q.reason, iterations=q.iterations), None
+        return _row("journee_quick", sc, status="failed", reason=q.reason, iterations=q.iterations), None
     flags = list(q.flags)
     if ch.get("flags"):
         flags.append(ch["flags"])
     # delta_r from the mean course (Journée eq. 4 with C5 from the infinite-rate relation is
     # not in closed form; the quick method assumes d_r << d_a and reports none)
-    return _row("journee_quick", vessel, q.K, q.T, None, iterations=q.iterations, flags=flags), q
+    return _row("journee_quick", sc, q.K, q.T, None, iterations=q.iterations, flags=flags), q
 
 
 # --------------------------------------------------------------------------- method 2
@@ -202,13 +243,13 @@ def _newton_broyden(resid, p0, ftol=1e-11, max_eval=40, h=1e-7):
     return p, f, n_eval[0], bool(np.max(np.abs(f)) <= ftol)
 
 
-def _match(ch, q, vessel, periods, start=None, warn=None):
+def _match(ch, q, sc, periods, start=None, warn=None):
     """Method 2. ``start``: (K, T, delta_r) to start from (output_error's, when it
     converged: within a few 0.1 % of the solution on a first-order ship); else the
     quick method's K, T (or the infinite-rate inversion when it failed) and delta_r at
     the rudder centre."""
     if ch is None or ch.get("t_p_s") is None or ch.get("y_a_deg") is None:
-        return _row("exact_match", vessel, status="not_applicable",
+        return _row("exact_match", sc, status="not_applicable",
                     reason="no complete zigzag period to take t_p and y_a from")
     start_flags = []
     per = _periods_used(ch)
@@ -253,7 +294,7 @@ def _match(ch, q, vessel, periods, start=None, warn=None):
     if res is None:  # from the quick method: Newton, then Levenberg-Marquardt (slower, wider basin)
         p0 = quick_start()
         if p0 is None:
-            return _row("exact_match", vessel, status="failed", iterations=calls[0],
+            return _row("exact_match", sc, status="failed", iterations=calls[0],
                         reason=f"no starting point: quick method and infinite-rate inversion failed ({q.reason})")
         p, f, _, ok = _newton_broyden(resid, p0)
         if ok:
@@ -264,7 +305,7 @@ def _match(ch, q, vessel, periods, start=None, warn=None):
                                    max_nfev=400)
             except Exception as exc:  # noqa: BLE001 (reported, not swallowed)
                 _note(warn, "exact_match", "least_squares", exc)
-                return _row("exact_match", vessel, status="failed",
+                return _row("exact_match", sc, status="failed",
                             reason="failed: exact_match did not converge (Levenberg-Marquardt raised an "
                                    "error; detail in the trial warnings)")
             res = (lm.x, lm.fun, lm.success, lm.message)
@@ -272,10 +313,10 @@ def _match(ch, q, vessel, periods, start=None, warn=None):
     K, T, dr = math.exp(p[0]), math.exp(p[1]), p[2]
     worst = float(np.max(np.abs(f)))
     if not success or worst > 1e-6:
-        return _row("exact_match", vessel, status="failed", iterations=calls[0],
+        return _row("exact_match", sc, status="failed", iterations=calls[0],
                     reason=f"characteristics not matched (max relative residual {worst:.2e}; {message})")
     flags = start_flags + ([ch["flags"]] if ch.get("flags") else [])
-    return _row("exact_match", vessel, K, T, dr, iterations=calls[0], flags=flags)
+    return _row("exact_match", sc, K, T, dr, iterations=calls[0], flags=flags)
 
 
 # --------------------------------------------------------------------------- method 3
@@ -488,7 +529,7 @@ def output_error_fit(t, rudder_deg, heading_deg, T_start=None, T_bounds=(0.5, 30
             "success": bool(conv) and T > 0 and K > 0, "message": msg, "n": n}
 
 
-def _output_error(frame, det, vessel, T_start, warn=None):
+def _output_error(frame, det, sc, T_start, warn=None):
     ch = det.characteristics or {}
     t = frame["t"].to_numpy(dtype=float)
     psi = frame["heading_deg"].to_numpy(dtype=float)
@@ -500,23 +541,23 @@ def _output_error(frame, det, vessel, T_start, warn=None):
     sel = t >= lo
     t, psi, d = t[sel], psi[sel], d[sel]
     if t.size < 20:
-        return _row("output_error", vessel, status="failed", reason=f"only {t.size} samples to fit")
+        return _row("output_error", sc, status="failed", reason=f"only {t.size} samples to fit")
     if np.any(np.diff(t) <= 0):
-        return _row("output_error", vessel, status="failed", reason="time not strictly increasing")
+        return _row("output_error", sc, status="failed", reason="time not strictly increasing")
     (t, psi, d), resampled = _uniform(t, psi, d)
     flags = ["resampled to a uniform grid"] if resampled else []
     try:
         fit = output_error_fit(t, d, psi, T_start=T_start)
     except Exception as exc:  # noqa: BLE001 (reported)
         _note(warn, "output_error", "output_error_fit", exc)
-        return _row("output_error", vessel, status="failed",
+        return _row("output_error", sc, status="failed",
                     reason="failed: output_error did not converge (the fit raised an error; detail in the "
                            "trial warnings)")
     if not fit["success"]:
-        return _row("output_error", vessel, status="failed", n=fit["n"], iterations=fit["nfev"],
+        return _row("output_error", sc, status="failed", n=fit["n"], iterations=fit["nfev"],
                     reason=f"no convergence or non-physical result (K={fit['K']:.4g}, T={fit['T']:.4g}): "
                            f"{fit['message']}")
-    return _row("output_error", vessel, fit["K"], fit["T"], fit["delta_r"], fit["K_se"], fit["T_se"],
+    return _row("output_error", sc, fit["K"], fit["T"], fit["delta_r"], fit["K_se"], fit["T_se"],
                 fit["delta_r_se"], fit["rms"], fit["n"], fit["nfev"], flags=flags)
 
 
@@ -529,42 +570,48 @@ def _note(warn, method, where, exc) -> None:
         warn.append(msg)
 
 
-def _guarded(method, vessel, sink, fn, *args, **kwargs):
+def _guarded(method, sc, sink, fn, *args, **kwargs):
     """``fn(*args)`` (a row, or (row, extra)); a crash becomes a failed row with a coded reason."""
     try:
         return fn(*args, **kwargs)
     except Exception as exc:  # noqa: BLE001 (one method's crash must not fail the others)
         _note(sink, method, fn.__name__.lstrip("_"), exc)
-        return _row(method, vessel, status="failed",
+        return _row(method, sc, status="failed",
                     reason=f"failed: {method} raised an internal error (detail in the trial warnings)")
 
 
 # --------------------------------------------------------------------------- public
 def identify_trial(frame: pd.DataFrame, detection, vessel: Vessel | None,
-                   warnings: list[str] | None = None) -> list[dict]:
+                   warnings: list[str] | None = None, speed_mps: float | None = None) -> list[dict]:
     """Three ``kt_estimates`` rows (journee_quick, exact_match, output_error) for a trial.
 
     Parameters
     ----------
     frame : canonical frame (t [s], heading_deg [deg], rudder_deg [deg])
-    detection : seatrial.detect.Detection of the same frame
-    vessel : Vessel (L, U for K' = K L/U and T' = T U/L; None leaves them NULL)
+    detection : seatrial.detect.Detection of the same frame (its ``approach_speed_mps`` is
+        the trial's one speed U)
+    vessel : Vessel (L for K' = K L/U and T' = T U/L, ``scale_ratio`` for the full-scale K, T;
+        None leaves them NULL)
     warnings : list the exception detail of a crashed method is appended to (also logged)
+    speed_mps : U [m/s] overriding the detection's approach speed (:func:`trial_scales`)
 
     Every method runs in its own guard (module docstring); an estimate outside the
-    physical range has status ``implausible``.
+    physical range has status ``implausible``. Every row carries the speed U it used
+    (``speed_mps``) and K, T at full scale (``K_full_scale`` = K/sqrt(lambda),
+    ``T_full_scale`` = T sqrt(lambda); docs/conventions.md §5).
     """
+    sc = trial_scales(vessel, detection, speed_mps)
     if detection is None or detection.kind != "zigzag" or detection.characteristics is None:
         why = f"not a zigzag record (kind={getattr(detection, 'kind', None)})"
-        return [_row(m, vessel, status="not_applicable", reason=why) for m in METHODS]
+        return [_row(m, sc, status="not_applicable", reason=why) for m in METHODS]
     ch = detection.characteristics
-    out = _guarded("journee_quick", vessel, warnings, _quick, ch, vessel)
+    out = _guarded("journee_quick", sc, warnings, _quick, ch, sc)
     rq, q = out if isinstance(out, tuple) else (out, None)
     if rq["status"] != "ok":
         q = None  # a failed or implausible quick result is no starting point
-    ro = _guarded("output_error", vessel, warnings, _output_error, frame, detection, vessel, rq["T"],
+    ro = _guarded("output_error", sc, warnings, _output_error, frame, detection, sc, rq["T"],
                   warn=warnings)
     start = (ro["K"], ro["T"], ro["delta_r"]) if ro["status"] == "ok" else None
-    rm = _guarded("exact_match", vessel, warnings, _match, ch, q, vessel, detection.periods, start,
+    rm = _guarded("exact_match", sc, warnings, _match, ch, q, sc, detection.periods, start,
                   warn=warnings)
     return [rq, rm, ro]

@@ -1,14 +1,20 @@
 """What runs on a worker (a local process or a Dask worker).
 
-``process_trials(batch)``: per trial ingest -> normalized Parquet -> detect ->
-identify -> record criterion. ``process_vessel(job)``: the vessel-level steps
-(predicted J, model gaps) and the rerun traces. Both return plain rows; neither
-touches DuckDB (the driver is the single writer). Any failure of one trial is
-caught and becomes a recorded status: one bad file never stops the batch.
+``process_trials(batch)``: per trial ingest -> detect (with the sidecar) -> approach speed
+-> normalized Parquet (the detection in its key-value metadata) -> identify -> record
+criterion. ``process_vessel(job)``: the vessel-level steps (predicted J, model gaps) and the
+rerun traces, on the frame and the detection read back from that one Parquet file: a trial
+is detected once, with its sidecar, and every later step (gaps, traces, ``seatrial trace``)
+uses that detection, also on a rerun that does not re-ingest it and on a Dask worker. Both
+return plain rows; neither touches DuckDB (the driver is the single writer). Any failure of
+one trial is caught and becomes a recorded status: one bad file never stops the batch.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import json
+import math
 import time
 import traceback
 from pathlib import Path
@@ -21,7 +27,7 @@ from seatrial.atomic import atomic_write
 from seatrial.errors import SeatrialError, TrialDataError
 from seatrial.names import id_component
 from seatrial.run.jobs import TrialJob, TrialResult, VesselJob, VesselResult
-from seatrial.vessel import TrialMeta
+from seatrial.vessel import TrialMeta, Vessel
 
 ID_COLUMNS = ("vessel_id", "trial_id")
 # Version of what a trial's outputs look like (part of every trial's config hash, so a
@@ -37,14 +43,15 @@ def normalized_rel_path(vessel_id: str, trial_id: str) -> str:
 
 
 def write_parquet_atomic(frame: pd.DataFrame, path: Path, vessel_id: str | None = None,
-                         trial_id: str | None = None) -> None:
+                         trial_id: str | None = None, metadata: dict[bytes, bytes] | None = None) -> None:
     """Write to a hidden temporary sibling then rename: a partial file is never visible.
 
     With ``vessel_id``/``trial_id`` every row carries both ids as columns. ``vessel_id`` is
     stored dictionary-encoded, the type a hive reader gives the ``vessel_id=V`` folder, so
     DuckDB ``read_parquet(..., hive_partitioning = true)`` and pandas/pyarrow reading the
     folder both agree with the file's own column (the file's value wins, as a string: a
-    vessel '0001' stays '0001')."""
+    vessel '0001' stays '0001'). ``metadata``: key-value pairs added to the file's schema
+    metadata (``DETECTION_KEY``: the trial's detection)."""
     table = pa.Table.from_pandas(frame.drop(columns=[c for c in ID_COLUMNS if c in frame.columns]),
                                  preserve_index=False)
     if vessel_id is not None and trial_id is not None:
@@ -53,13 +60,104 @@ def write_parquet_atomic(frame: pd.DataFrame, path: Path, vessel_id: str | None 
             "vessel_id", pa.array([str(vessel_id)] * n, pa.string()).dictionary_encode()
             .cast(pa.dictionary(pa.int32(), pa.string())))
         table = table.append_column("trial_id", pa.array([str(trial_id)] * n, pa.string()))
+    if metadata:
+        table = table.replace_schema_metadata({**(table.schema.metadata or {}), **metadata})
     atomic_write(path, lambda tmp: pq.write_table(table, tmp, compression="zstd"))
 
 
 def read_normalized(path: Path) -> pd.DataFrame:
     """A normalized Parquet as the canonical frame (the id columns dropped)."""
-    frame = pd.read_parquet(path)
-    return frame.drop(columns=[c for c in ID_COLUMNS if c in frame.columns])
+    return read_trial(path)[0]
+
+
+# ---------------------------------------------------------------- the detection in the Parquet
+
+#: key of the trial's detection (JSON of detect.Detection, or ``null`` when detection failed)
+#: in the normalized Parquet's key-value metadata
+DETECTION_KEY = b"seatrial.detection"
+
+
+def _json_default(v):
+    """numpy scalars (and anything with ``item()``) as Python numbers."""
+    if hasattr(v, "item"):
+        return v.item()
+    raise TypeError(f"{type(v).__name__} is not JSON serialisable")
+
+
+def detection_to_json(det) -> str:
+    """The detection of a trial as JSON (``null`` for None). Every field of detect.Detection
+    is kept (NaN written as NaN: the reader is Python's json), so a field added to the
+    dataclass is carried without a change here."""
+    if det is None:
+        return "null"
+    return json.dumps(dataclasses.asdict(det), default=_json_default, allow_nan=True)
+
+
+def detection_from_json(text: str | bytes):
+    """detect.Detection from :func:`detection_to_json` (None for ``null``). Keys the dataclass
+    does not know are ignored and missing ones take their defaults (a file written by another
+    version); segments come back as (t0, t1) tuples."""
+    from seatrial.detect import Detection
+
+    d = json.loads(text)
+    if d is None:
+        return None
+    names = {f.name for f in dataclasses.fields(Detection)}
+    d = {k: v for k, v in d.items() if k in names}
+    if d.get("segments") is not None:
+        d["segments"] = [tuple(s) for s in d["segments"]]
+    return Detection(**d)
+
+
+def read_trial(path: Path) -> tuple[pd.DataFrame, object | None, bool]:
+    """A normalized Parquet: (canonical frame without the id columns, its detection, whether
+    the file holds one). ``(frame, None, True)``: detection failed in the trial phase (the
+    trial is 'other'); ``(frame, None, False)``: a file written before detections were
+    stored. One read of the file."""
+    table = pq.read_table(path)
+    meta = table.schema.metadata or {}
+    frame = table.to_pandas()
+    frame = frame.drop(columns=[c for c in ID_COLUMNS if c in frame.columns])
+    if DETECTION_KEY not in meta:
+        return frame, None, False
+    return frame, detection_from_json(meta[DETECTION_KEY]), True
+
+
+def stored_detection(path: Path, vessel: Vessel):
+    """(frame, detection, note) of a trial for the vessel-level steps and ``seatrial trace``:
+    the stored detection (made once in the trial phase, with the sidecar), or for a file
+    without one a detection of the data alone, with the note that says so."""
+    from seatrial import detect
+
+    frame, det, stored = read_trial(path)
+    if stored:
+        return frame, det, None
+    det = detect.detect_trial(frame, vessel, TrialMeta())
+    return frame, det, ("no stored detection in its normalized Parquet (written by an older seatrial): "
+                        "re-detected from the data alone, without the sidecar")
+
+
+# ---------------------------------------------------------------- the approach speed
+
+def approach_speed_of(frame: pd.DataFrame, det, vessel: Vessel):
+    """The trial's approach speed (seatrial.physics.speed.approach_speed) over the window of
+    the base course (detect.APPROACH_WINDOW_S before the first execute; the whole record
+    without executes), and the warning of a nominal fallback (None when measured)."""
+    from seatrial import detect
+    from seatrial.physics.speed import NOMINAL, approach_speed
+
+    ch = getattr(det, "characteristics", None) or {}
+    t_ex = ch.get("t_first_execute_s")
+    speed = frame["speed_mps"].to_numpy(dtype=float) if "speed_mps" in frame.columns else None
+    res = approach_speed(frame["t"].to_numpy(dtype=float), speed,
+                         float(t_ex) if t_ex is not None else math.nan, vessel.speed_mps,
+                         window_s=detect.APPROACH_WINDOW_S, min_samples=detect.MIN_APPROACH_SAMPLES)
+    warning = None
+    if res.source == NOMINAL:
+        warning = (f"approach speed not measured: {res.reason}; K', T' use the nominal vessel.toml "
+                   f"speed_kn = {vessel.speed_kn:g} kn ({vessel.speed_mps:.3f} m/s), "
+                   f"approach_speed_source = 'nominal'")
+    return res, warning
 
 
 def _reject(job: TrialJob, reason: str, lines_total=None, lines_bad=None) -> TrialResult:
@@ -109,23 +207,31 @@ def process_trial(job: TrialJob) -> TrialResult:
     timings["ingest"] = time.perf_counter() - t0
     frame = res.frame
     norm_rel = normalized_rel_path(job.vessel_id, job.trial_id)
-    t1 = time.perf_counter()
-    write_parquet_atomic(frame, Path(job.out_dir) / norm_rel, job.vessel_id, job.trial_id)
-    timings["parquet"] = time.perf_counter() - t1
     warnings = list(res.warnings)
     tables: dict[str, list[dict]] = {}
     ids = {"vessel_id": job.vessel_id, "trial_id": job.trial_id}
     det = None
+    speed = None
     t2 = time.perf_counter()
     try:
         det = detect.detect_trial(frame, job.vessel, job.meta)
         warnings += list(det.warnings)
+        speed, why = approach_speed_of(frame, det, job.vessel)
+        det.approach_speed_mps, det.approach_speed_source = speed.speed_mps, speed.source
+        if why:
+            warnings.append(why)
         tables["zigzag_periods"] = [dict(r, **ids) for r in det.periods]
         if det.characteristics is not None:
             tables["zigzag_characteristics"] = [dict(det.characteristics, **ids)]
     except Exception as exc:  # recorded, the trial stays ingested
         warnings.append(f"detect failed: {type(exc).__name__}: {exc}")
+        det = None
     timings["detect"] = time.perf_counter() - t2
+    t1 = time.perf_counter()
+    # the detection travels with the frame: the vessel phase and the traces read both from here
+    write_parquet_atomic(frame, Path(job.out_dir) / norm_rel, job.vessel_id, job.trial_id,
+                         metadata={DETECTION_KEY: detection_to_json(det).encode("utf-8")})
+    timings["parquet"] = time.perf_counter() - t1
     t3 = time.perf_counter()
     if det is not None and det.kind == "zigzag":
         try:
@@ -158,6 +264,8 @@ def process_trial(job: TrialJob) -> TrialResult:
         "trial_date": job.meta.date, "in_archive": True, "normalized_path": norm_rel,
         "loading": job.meta.loading, "notes": job.meta.notes,
         "trace_path": None, "warnings": "; ".join(warnings) or None,
+        "approach_speed_mps": speed.speed_mps if speed is not None else None,
+        "approach_speed_source": speed.source if speed is not None else None,
     }
     file_row = dict(job.file_row, status="ingested", reason=None, lines_total=res.lines_total,
                     lines_bad=res.lines_bad, warnings="; ".join(warnings) or None)
@@ -183,13 +291,14 @@ def process_trials(batch: list[TrialJob]) -> list[TrialResult]:
 # ---------------------------------------------------------------- vessel level
 
 def process_vessel(job: VesselJob) -> VesselResult:
-    """The vessel-level steps of one vessel: reload each trial's normalized Parquet and
-    detection, compute the vessel-scope criterion rows and weighting factors, the model
+    """The vessel-level steps of one vessel: reload each trial's normalized Parquet and the
+    detection stored in it (:func:`stored_detection`: the trial phase's, with the sidecar),
+    compute the vessel-scope criterion rows and weighting factors, the model
     gaps (``job.run_gaps``) and the rerun traces the policy asks for (a trial not changed
     by this run keeps its existing trace unless its gap is large). Reads
     ``OUT/normalized/``; writes only ``OUT/traces/`` (atomically). A failing step becomes a
     warning in the result."""
-    from seatrial import criterion, detect
+    from seatrial import criterion
 
     vessel = job.vessel
     out = VesselResult(vessel_id=vessel.id)
@@ -197,8 +306,10 @@ def process_vessel(job: VesselJob) -> VesselResult:
     for trial in job.trials:
         trial_id = trial.trial_id
         try:
-            frames[trial_id] = read_normalized(Path(job.out_dir) / trial.normalized_path)
-            dets[trial_id] = detect.detect_trial(frames[trial_id], vessel, TrialMeta())
+            frame, det, note = stored_detection(Path(job.out_dir) / trial.normalized_path, vessel)
+            frames[trial_id], dets[trial_id] = frame, det
+            if note:
+                out.warnings.append(f"{trial_id}: {note}")
         except Exception as exc:
             out.warnings.append(f"{trial_id}: cannot reload for vessel-level steps: {exc}")
         kt[trial_id] = list(trial.kt_rows)
@@ -216,7 +327,8 @@ def process_vessel(job: VesselJob) -> VesselResult:
         try:
             from seatrial import gaps
 
-            zz = [(tid, frames[tid], dets[tid]) for tid in frames if dets[tid].kind == "zigzag"]
+            zz = [(tid, frames[tid], dets[tid]) for tid in frames
+                  if dets[tid] is not None and dets[tid].kind == "zigzag"]
             if zz:
                 gap_report = gaps.vessel_gaps(vessel, zz)
                 out.tables["model_gaps"] = [dict(r, vessel_id=vessel.id) for r in gap_report.rows]
