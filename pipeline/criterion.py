@@ -245,9 +245,11 @@ def record_criterion(frame, detection, vessel: Vessel, trial_id: str | None = No
     Course-keeping records: one J per segment of ``detection.segments`` (the
     whole record when there are none); zigzag records: the whole record,
     ``record_kind = 'zigzag'``. Course deviation from the segment's mean
-    heading; rudder as logged; r' = r L / U with U the segment's mean
-    ``speed_mps`` (Hasegawa §2.5 allows the mean speed), else the approach
-    speed. Both constraints; variants ``raw`` and ``wave_filtered`` (r through
+    heading; rudder as logged; r' = r L / U. U of a zigzag record is the trial's one
+    speed, its approach speed (``detection.approach_speed_mps``, the speed of its K', T';
+    docs/conventions.md §5); of a course-keeping segment the segment's mean
+    ``speed_mps`` (Hasegawa §2.5 allows the mean speed), else the approach speed, else
+    the vessel.toml speed. Both constraints; variants ``raw`` and ``wave_filtered`` (r through
     :func:`~seatrial.physics.hasegawa.wave_filter_yaw_rate`). A segment too
     short or without a signal gives a row with status != 'ok' and a reason; a J
     that is not finite (one absurd sample, e.g. a 1e308 rate-of-turn cell, makes the
@@ -286,8 +288,13 @@ def record_criterion(frame, detection, vessel: Vessel, trial_id: str | None = No
             reason = "heading, rudder or yaw rate missing in the segment"
             variants = {"raw": (None, reason), "wave_filtered": (None, reason)}
         else:
-            spd = float(np.nanmean(u["speed_mps"])) if np.any(np.isfinite(u["speed_mps"])) else math.nan
-            speed = spd if math.isfinite(spd) and spd > 0.5 else vessel.speed_mps
+            u0 = getattr(detection, "approach_speed_mps", None)
+            u0 = float(u0) if u0 is not None and math.isfinite(u0) and u0 > 0 else vessel.speed_mps
+            if kind == "zigzag":
+                speed = u0
+            else:
+                spd = float(np.nanmean(u["speed_mps"])) if np.any(np.isfinite(u["speed_mps"])) else math.nan
+                speed = spd if math.isfinite(spd) and spd > 0.5 else u0
             r = u["yaw_rate_deg_s"]
             variants["raw"] = (r, None)
             try:
@@ -325,8 +332,11 @@ def record_criterion(frame, detection, vessel: Vessel, trial_id: str | None = No
 # Predicted J per vessel
 # ---------------------------------------------------------------------------
 
-def _median_kt(kt_rows) -> tuple[float, float, int]:
-    Ks, Ts = [], []
+def _median_kt(kt_rows) -> tuple[float, float, int, float]:
+    """Median K [1/s], T [s] of the ``output_error`` rows with status 'ok', their number, and
+    the median of those rows' speed U [m/s] (``speed_mps``: each trial's approach speed; NaN
+    when none is stored)."""
+    Ks, Ts, Us = [], [], []
     for row in kt_rows:
         if row.get("method") != "output_error" or row.get("status") != "ok":
             continue
@@ -335,9 +345,12 @@ def _median_kt(kt_rows) -> tuple[float, float, int]:
             continue
         Ks.append(float(K))
         Ts.append(float(T))
+        u = row.get("speed_mps")
+        if u is not None and math.isfinite(u) and u > 0:
+            Us.append(float(u))
     if not Ks:
-        return math.nan, math.nan, 0
-    return float(np.median(Ks)), float(np.median(Ts)), len(Ks)
+        return math.nan, math.nan, 0, math.nan
+    return float(np.median(Ks)), float(np.median(Ts)), len(Ks), float(np.median(Us)) if Us else math.nan
 
 
 def vessel_criterion(vessel: Vessel, kt_rows, disturbance: hg.YawDisturbance | None = None,
@@ -345,16 +358,19 @@ def vessel_criterion(vessel: Vessel, kt_rows, disturbance: hg.YawDisturbance | N
     """``criterion`` rows of scope ``vessel_given_autopilot`` and ``vessel_optimal_autopilot``.
 
     K [1/s], T [s]: median over the vessel's ``output_error`` rows with status
-    'ok'. Given autopilot: vessel.toml ``[autopilot]`` kp, kd; a missing kd
-    follows the damping rule of :func:`~seatrial.physics.hasegawa.default_pd_gains`
+    'ok'; U [m/s]: the median of those rows' ``speed_mps`` (the trials' approach speeds,
+    the speed K and T hold at; docs/conventions.md §5), the vessel.toml speed when none.
+    Given autopilot: vessel.toml ``[autopilot]`` kp, kd; a missing kd follows
+    the damping rule of :func:`~seatrial.physics.hasegawa.default_pd_gains`
     and a missing kp the fleet default. Optimal: LQR with J's weights
     (gains kp, kd and disturbance feed-forward kw). Both constraints.
     Without usable K, T the rows carry status 'no_kt' and the reason.
     """
     dist = disturbance if disturbance is not None else config.disturbance
     _, ws = _weights(vessel, config)
-    K, T, n = _median_kt(kt_rows)
-    U, L = vessel.speed_mps, vessel.lpp_m
+    K, T, n, U_kt = _median_kt(kt_rows)
+    # the speed K and T were identified at (median of the trials' approach speeds), else vessel.toml's
+    U, L = (U_kt if math.isfinite(U_kt) else vessel.speed_mps), vessel.lpp_m
     rows = []
     for scope in ("vessel_given_autopilot", "vessel_optimal_autopilot"):
         for c, w in ws.items():

@@ -48,6 +48,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from seatrial.detect import APPROACH_WINDOW_S, MIN_APPROACH_SAMPLES
 from seatrial.errors import IdentificationError
 from seatrial.physics import effects as fx
 from seatrial.physics.gap_fit import (
@@ -64,6 +65,7 @@ from seatrial.physics.gap_fit import (
     start_for,
     whiten,
 )
+from seatrial.physics.speed import approach_speed, full_scale_kt
 
 BIC_THRESHOLD = -10.0
 MAX_STEPS = 4
@@ -115,8 +117,9 @@ def _half_cycles(rudder: np.ndarray, amp: float) -> tuple[np.ndarray, np.ndarray
     return np.asarray(starts, dtype=int), hc_side
 
 
-def _speed_on_cells(tr_raw, s_raw, t_nodes) -> tuple[np.ndarray | None, bool]:
-    """Smoothed speed per cell over the speed at the start, and whether it varies.
+def _speed_on_cells(tr_raw, s_raw, t_nodes, u0: float | None = None) -> tuple[np.ndarray | None, bool]:
+    """Smoothed speed per cell over the trial's approach speed ``u0`` [m/s] (the speed K and T
+    refer to, docs/conventions.md §5; the first cell's when None), and whether it varies.
 
     The speed "varies" when the range (5-95 %) of its 30 s running mean exceeds
     both 1 % of the speed and 6 times the noise left in that mean (noise from the
@@ -143,10 +146,14 @@ def _speed_on_cells(tr_raw, s_raw, t_nodes) -> tuple[np.ndarray | None, bool]:
         pad = np.pad(ss, (w4 // 2, w4 - 1 - w4 // 2), mode="edge")
         ss = np.convolve(pad, np.ones(w4) / w4, mode="valid")
     cells = fx.cell_average(t_nodes, ts, ss)
-    return cells / cells[0], varies
+    return cells / (u0 if u0 is not None and u0 > 0 else cells[0]), varies
 
 
-def _prepare(trial_id: str, frame, detection, h: float) -> Trial:
+def _prepare(trial_id: str, frame, detection, h: float, u0: float | None = None) -> Trial:
+    """The gap workflow's view of one zigzag on the fit grid ``h`` [s]. ``u0``: the trial's
+    measured approach speed [m/s], the reference of its speed cells and speed drop; None: the
+    detection carries none, so it is computed here by the same definition
+    (physics.speed.approach_speed before the first execute the rudder shows), or not measured."""
     t_raw = np.asarray(frame["t"], dtype=float)
     psi_raw = np.asarray(frame["heading_deg"], dtype=float)
     d_raw = np.asarray(frame["rudder_deg"], dtype=float)
@@ -161,9 +168,6 @@ def _prepare(trial_id: str, frame, detection, h: float) -> Trial:
     t = np.arange(n) * h
     heading = np.interp(t, tr, pr)
     ubar = fx.cell_average(t, tr, dr)
-    speed, varies = None, False
-    if "speed_mps" in frame:
-        speed, varies = _speed_on_cells(tr, np.asarray(frame["speed_mps"], dtype=float)[ok], t)
     r0 = 0.0
     if "yaw_rate_deg_s" in frame:
         yr = np.asarray(frame["yaw_rate_deg_s"], dtype=float)[ok]
@@ -181,16 +185,24 @@ def _prepare(trial_id: str, frame, detection, h: float) -> Trial:
     first_side = int(fs) if fs in (1, -1) else (int(hc_side[0]) if hc_side.size else 1)
     k_exec = int(hc_start[0]) if hc_start.size else 0
     sp_raw = np.asarray(frame["speed_mps"], dtype=float)[ok] if "speed_mps" in frame else None
+    speed, varies = None, False
+    if sp_raw is not None:
+        if u0 is None and k_exec > 0:  # a detection without the trial's speed: the same definition
+            res = approach_speed(tr, sp_raw, float(tr[k_exec]), 1.0, window_s=APPROACH_WINDOW_S,
+                                 min_samples=MIN_APPROACH_SAMPLES)
+            u0 = res.speed_mps if res.source == "measured" else None
+        speed, varies = _speed_on_cells(tr, sp_raw, t, u0)
     return Trial(trial_id, t, heading, ubar, tr, dr, pr, speed, varies, t_raw - t0, float(amp),
                   float(trig), first_side, r0, float(pr[k_exec]), hc_start, hc_side,
-                  _approach(tr, dr, pr, sp_raw, k_exec))
+                  _approach(tr, dr, pr, sp_raw, k_exec, u0))
 
 
 def _approach(t: np.ndarray, rudder: np.ndarray, heading: np.ndarray, speed: np.ndarray | None,
-              k_exec: int) -> dict:
+              k_exec: int, u0: float | None = None) -> dict:
     """The straight approach before the first execute: its length [s], mean rudder [deg],
     heading rate [deg/min] (least-squares slope), and the speed drop of the whole record
-    (1 - 10th percentile of the 30 s running mean / the approach speed) when speed is logged."""
+    (1 - 10th percentile of the 30 s running mean / the approach speed ``u0`` [m/s], the
+    trial's one speed; without it, the mean speed before the first execute) when speed is logged."""
     out: dict = {"duration_s": float(t[k_exec] - t[0]) if k_exec > 0 else 0.0}
     if k_exec >= 5:
         ta, ha = t[:k_exec], heading[:k_exec]
@@ -202,7 +214,9 @@ def _approach(t: np.ndarray, rudder: np.ndarray, heading: np.ndarray, speed: np.
         dt = float(np.median(np.diff(ts))) if ts.size > 1 else 1.0
         w = max(1, int(round(30.0 / dt)))
         run = (np.convolve(ss, np.ones(w) / w, mode="valid") if ss.size > w else ss)
-        u0 = float(np.mean(ss[:max(k_exec, w)]))
+        out["speed_is_approach"] = u0 is not None  # the trial's approach speed, or a stand-in
+        if u0 is None:
+            u0 = float(np.mean(ss[:max(k_exec, w)]))
         if u0 > 0.1:
             out["speed_mps"] = u0
             out["speed_drop"] = float(1.0 - np.percentile(run, 10) / u0)
@@ -552,8 +566,10 @@ def _speed_line(trials: list[Trial]) -> str:
     parts = ", ".join(f"{a:g}° zigzags {100 * min(v):.0f}–{100 * max(v):.0f} %"
                       if round(100 * min(v)) != round(100 * max(v)) else f"{a:g}° zigzags {100 * max(v):.0f} %"
                       for a, v in sorted(drops.items()))
-    return (f"  Measured speed: approach {np.mean(u0):.2f} m/s; it drops during the zigzags by {parts} "
-            "(10th percentile of its 30 s mean).")
+    lo, hi = min(u0), max(u0)
+    app = f"{lo:.3g} m/s" if f"{lo:.3g}" == f"{hi:.3g}" else f"{lo:.3g}–{hi:.3g} m/s"
+    return (f"  Measured speed: approach {app}; it drops during the zigzags by {parts} "
+            "(10th percentile of its 30 s mean, over the approach speed).")
 
 
 def _speed_loss_verdict(trials: list[Trial], log: list, effects: list[str]) -> str:
@@ -677,7 +693,9 @@ def _choose_fit_trials(trials: list[Trial], cap: int) -> tuple[list[int], list[i
 class _VesselTrials:
     """A vessel's zigzags prepared on one fit grid: ``fitted`` (at most MAX_FIT_TRIALS, both
     amplitudes and sides) and ``held`` (evaluated only), the fit interval h [s], the length
-    L [m] and speed U [m/s] of the starting grid, the trials skipped (reasons)."""
+    L [m] and the one speed U [m/s] of K' = K L/U, T' = T U/L and of the search's
+    nondimensional bounds (the median of the trials' approach speeds), the trials skipped
+    (reasons)."""
 
     vessel_id: str
     h: float
@@ -687,6 +705,9 @@ class _VesselTrials:
     skipped: list[str]
     L: float
     U: float
+    U_source: str = "nominal"  # 'measured': median of the trials' approach speeds; 'nominal': vessel.toml
+    scale_ratio: float = 1.0
+    speeds: dict = field(default_factory=dict)  # trial_id -> (approach speed [m/s], source)
 
 
 @dataclass(frozen=True)
@@ -706,34 +727,53 @@ class _Step:
     per_trial: dict
 
 
+def _trial_speed(det) -> tuple[float | None, str | None]:
+    """(approach speed [m/s], source) the trial worker stored in the detection (the speed of the
+    trial's kt_estimates), or (None, None) for a detection without one."""
+    u = getattr(det, "approach_speed_mps", None)
+    if u is not None and math.isfinite(u) and u > 0:
+        return float(u), getattr(det, "approach_speed_source", None) or "measured"
+    return None, None
+
+
 def _prepare_vessel(vessel, trials) -> _VesselTrials:
     """The zigzag trials of ``trials`` (see :func:`vessel_gaps`) on one fit grid (FIT_DT_S, or
     the coarsest logging interval if coarser), split into the trials fitted on and those only
-    evaluated; the starting speed is the median logged speed when there is one."""
+    evaluated. The speed U is the median of the trials' approach speeds (each trial's one
+    speed, the one of its kt_estimates; docs/conventions.md §5), the nominal vessel.toml
+    speed when none is measured."""
     vid = getattr(vessel, "id", "vessel")
     zz = [(str(tid), fr, det) for tid, fr, det in trials if getattr(det, "kind", "zigzag") == "zigzag"]
     dts = [float(np.median(np.diff(np.asarray(fr["t"], dtype=float)))) for _, fr, _ in zz if len(fr) > 1]
     h = max([FIT_DT_S] + [d for d in dts if np.isfinite(d)])
     prepared = []
     skipped = []
-    speeds = []
+    speeds = {}
+    nominal = float(getattr(vessel, "speed_mps", 7.0))
     for trial_id, frame, det in zz:
+        u0, src = _trial_speed(det)
         try:
-            prepared.append(_prepare(trial_id, frame, det, h))
+            prepared.append(_prepare(trial_id, frame, det, h, u0 if src == "measured" else None))
         except IdentificationError as exc:
             skipped.append(str(exc))
             continue
-        if prepared[-1].speed_cells is not None:
-            speeds.append(float(np.nanmedian(np.asarray(frame["speed_mps"], dtype=float))))
+        if u0 is None:
+            app = prepared[-1].approach
+            u0 = app.get("speed_mps") if app.get("speed_is_approach") else None
+            src = "measured" if u0 is not None else "nominal"
+        speeds[trial_id] = (u0, src) if src == "measured" else (nominal, "nominal")
     if not prepared:
         raise IdentificationError(f"vessel {vid}: no usable zigzag trial for the model-gap workflow")
     L = float(getattr(vessel, "lpp_m", 100.0))
-    U = float(getattr(vessel, "speed_mps", 7.0))
-    if speeds:
-        U = float(np.median(speeds))
+    measured = [u for u, src in speeds.values() if src == "measured"]
+    if measured:
+        U, U_source = float(np.median([u for u, _ in speeds.values()])), "measured"
+    else:
+        U, U_source = nominal, "nominal"
     fit_idx, eval_idx = _choose_fit_trials(prepared, MAX_FIT_TRIALS)
     return _VesselTrials(vid, h, [prepared[i] for i in fit_idx], [prepared[i] for i in eval_idx],
-                         len(prepared), skipped, L, U)
+                         len(prepared), skipped, L, U, U_source,
+                         float(getattr(vessel, "scale_ratio", 1.0) or 1.0), speeds)
 
 
 def _fit_base(vt: _VesselTrials) -> tuple[dict, Fit]:
@@ -849,6 +889,31 @@ def _step_line(st: _Step, trials: list[Trial]) -> str:
             f"Gap after: {_gap_line(fit, st.gaps)}.")
 
 
+def _speed_source_text(vt: _VesselTrials) -> str:
+    """Which L and U made K', T' of the narrative (the kt_estimates' speed: each trial's
+    approach speed, docs/conventions.md §5)."""
+    n_meas = sum(1 for _, src in vt.speeds.values() if src == "measured")
+    if vt.U_source == "measured":
+        if len(vt.speeds) == 1:
+            how = "the trial's measured approach speed"
+        else:
+            how = f"the median approach speed of the {len(vt.speeds)} trials"
+            if n_meas < len(vt.speeds):
+                how += f", {len(vt.speeds) - n_meas} of them at the nominal speed (not measured)"
+    else:
+        how = "the nominal vessel.toml speed: no trial has a measured approach speed"
+    return f"L = {vt.L:.4g} m, U = {vt.U:.3g} m/s, {how}"
+
+
+def _full_scale_text(vt: _VesselTrials, p: dict) -> str:
+    """K, T of a model test at full scale (Froude, physics.speed.full_scale_kt); '' at lambda = 1."""
+    if abs(vt.scale_ratio - 1.0) < 1e-12:
+        return ""
+    Kf, Tf = full_scale_kt(p["K"], p["T"], vt.scale_ratio)
+    return (f"; at full scale (scale ratio {vt.scale_ratio:g}, Froude): K = {Kf:.4g} 1/s, T = {Tf:.4g} s, "
+            f"L = {vt.L * vt.scale_ratio:.4g} m, U = {vt.U * math.sqrt(vt.scale_ratio):.3g} m/s")
+
+
 def _narrative(vt: _VesselTrials, base: Fit, base_gaps: dict, steps: list[_Step], final: Fit,
                held: list, sel_log: list) -> str:
     """The text for a naval architect: the trials, the base model and where its gap concentrates,
@@ -858,8 +923,8 @@ def _narrative(vt: _VesselTrials, base: Fit, base_gaps: dict, steps: list[_Step]
     Kp, Tp = p["K"] * vt.L / vt.U, p["T"] * vt.U / vt.L
     lines = [f"Vessel {vt.vessel_id}: {len(prepared)} zigzag trial(s) "
              f"({', '.join(sorted({f'{tr.amp_deg:g}/{tr.trigger_deg:g}' for tr in prepared}))}).",
-             f"Base model: first-order Nomoto, {_fmt_KT(base)} (K' = {Kp:.2f}, T' = {Tp:.2f}); "
-             f"gap: {_gap_line(base, base_gaps)}.",
+             f"Base model: first-order Nomoto, {_fmt_KT(base)} (K' = {Kp:.2f}, T' = {Tp:.2f}; "
+             f"{_speed_source_text(vt)}){_full_scale_text(vt, p)}; gap: {_gap_line(base, base_gaps)}.",
              f"  The gap concentrates {_concentration(prepared, base, base_gaps)}."]
     sp_line = _speed_line(prepared)
     if sp_line:

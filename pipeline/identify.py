@@ -138,6 +138,30 @@ def trial_scales(vessel: Vessel | None, detection=None, speed_mps: float | None 
     return Scales(float(vessel.lpp_m), float(speed_mps), lam, src, flag)
 
 
+def approach_speed_of(frame: pd.DataFrame, det, vessel: Vessel):
+    """The trial's approach speed (seatrial.physics.speed.approach_speed) over the window of
+    the base course (detect.APPROACH_WINDOW_S before the first execute, at least
+    detect.MIN_APPROACH_SAMPLES samples; the whole record without executes), and the warning
+    of a nominal fallback (None when measured). The trial worker stores it in the detection
+    (``approach_speed_mps``, ``approach_speed_source``) and the ``trials`` row; the model-gap
+    workflow computes it the same way for a detection that has none."""
+    from seatrial import detect
+    from seatrial.physics.speed import NOMINAL, approach_speed
+
+    ch = getattr(det, "characteristics", None) or {}
+    t_ex = ch.get("t_first_execute_s")
+    speed = frame["speed_mps"].to_numpy(dtype=float) if "speed_mps" in frame.columns else None
+    res = approach_speed(frame["t"].to_numpy(dtype=float), speed,
+                         float(t_ex) if t_ex is not None else math.nan, vessel.speed_mps,
+                         window_s=detect.APPROACH_WINDOW_S, min_samples=detect.MIN_APPROACH_SAMPLES)
+    warning = None
+    if res.source == NOMINAL:
+        warning = (f"approach speed not measured: {res.reason}; K', T' use the nominal vessel.toml "
+                   f"speed_kn = {vessel.speed_kn:g} kn ({vessel.speed_mps:.3f} m/s), "
+                   f"approach_speed_source = 'nominal'")
+    return res, warning
+
+
 def _row(method, sc: Scales, K=math.nan, T=math.nan, dr=math.nan, K_se=None, T_se=None, dr_se=None,
          rms=None, n=None, iterations=None, status="ok", reason=None, flags=()):
     """One kt_estimates row; K' = K L/U, T' = T U/L with the trial's one speed ``sc.speed_mps``

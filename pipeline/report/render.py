@@ -64,6 +64,7 @@ def print_run(console, summary) -> None:
         from seatrial.identify import METHODS
 
         method_order = {m: i for i, m in enumerate(METHODS)}
+        full_scale = "scale_ratio" in kt and bool((kt["scale_ratio"].fillna(1.0) != 1.0).any())
         rows = []
         for (vid, tid), g in kt.groupby(["vessel_id", "trial_id"], sort=True):
             first = g.iloc[0]
@@ -77,8 +78,10 @@ def print_run(console, summary) -> None:
                              "K [1/s]": f"{r.K:.4g}" if ok else "-", "T [s]": f"{r.T:.4g}" if ok else "-",
                              "K'": f"{r.K_prime:.3f}" if ok else "-", "T'": f"{r.T_prime:.3f}" if ok else "-",
                              "δr [°]": f"{r.delta_r:+.2f}" if ok and pd.notna(r.delta_r) else "-",
+                             **kt_speed_cells(r, ok, first=i == 0, full_scale=full_scale),
                              "status": r.status, "IMO": imo if i == 0 else ""})
-        print_frame(console, pd.DataFrame(rows), title="Nomoto K, T per zigzag trial by method; IMO verdict")
+        print_frame(console, pd.DataFrame(rows), title="Nomoto K, T per zigzag trial by method; IMO verdict"
+                    + ("; full scale by Froude scaling (scale_ratio)" if full_scale else ""))
     lam = frames["lambda"]
     if not lam.empty:
         print_frame(console, lam[["vessel_id", "speed_constraint", "lambda1", "lambda2", "lambda3", "estimated_inputs"]],
@@ -100,6 +103,20 @@ def print_run(console, summary) -> None:
         console.print(f"data check failed: {name} ({n} rows): {desc}", markup=False)
     if getattr(summary, "report_path", None):
         console.print(f"fleet report: {summary.report_path} (open it in a browser)", markup=False)
+
+
+def kt_speed_cells(r, ok: bool, *, first: bool, full_scale: bool) -> dict:
+    """The CLI K/T table's speed and scale cells of one kt_estimates row: U [m/s], the speed
+    of K', T' (the trial's approach speed; "nominal" marks the vessel.toml fallback), and K, T
+    at full scale when any vessel is a model test."""
+    u = getattr(r, "speed_mps", None)
+    src = getattr(r, "approach_speed_source", None)
+    cells = {"U [m/s]": (f"{u:.3g}" + (" nominal" if src == "nominal" else "")) if first and pd.notna(u) else ""}
+    if full_scale:
+        kf, tf = getattr(r, "K_full_scale", None), getattr(r, "T_full_scale", None)
+        cells["K full [1/s]"] = f"{kf:.4g}" if ok and pd.notna(kf) else "-"
+        cells["T full [s]"] = f"{tf:.4g}" if ok and pd.notna(tf) else "-"
+    return cells
 
 
 #: warnings shown in the text log at the default verbosity (all with -v or --log-format json)

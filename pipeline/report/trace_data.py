@@ -74,6 +74,26 @@ def imo_of(detection, characteristics=None) -> dict | None:
     return {k: char.get(k) for k in IMO_KEYS}
 
 
+def speed_properties(vessel, detection, kt_rows) -> dict:
+    """What the trace shows of the trial's one speed and of scale: the approach speed U [m/s]
+    and its source (the speed of K', T'; docs/conventions.md §5), the nondimensional K', T'
+    per method and, for a model test (scale_ratio != 1), K and T at full scale."""
+    out = {"approach_speed_mps": getattr(detection, "approach_speed_mps", None),
+           "approach_speed_source": getattr(detection, "approach_speed_source", None)}
+    lam = float(getattr(vessel, "scale_ratio", 1.0) or 1.0)
+    if lam != 1.0:
+        out["scale_ratio"] = lam
+    for row in kt_rows or []:
+        if row.get("status") != "ok":
+            continue
+        m = row.get("method")
+        if row.get("K_prime") is not None and row.get("T_prime") is not None:
+            out[f"{m} K', T' [-]"] = f"{row['K_prime']:.4g}, {row['T_prime']:.4g}"
+        if lam != 1.0 and row.get("K_full_scale") is not None and row.get("T_full_scale") is not None:
+            out[f"{m} K, T full scale [1/s, s]"] = f"{row['K_full_scale']:.4g}, {row['T_full_scale']:.4g}"
+    return out
+
+
 def trace_inputs(vessel, trial_id, frame, detection, kt_rows, gap_report, flags,
                  characteristics=None) -> dict:
     """Keyword arguments of ``traces.write_trace`` for one trial. ``characteristics``: the
@@ -88,6 +108,7 @@ def trace_inputs(vessel, trial_id, frame, detection, kt_rows, gap_report, flags,
     props = {"vessel_id": vessel.id, "trial_id": trial_id, "vessel": vessel.name, "hull_form": vessel.hull_form,
              "lpp_m": vessel.lpp_m, "speed_kn": vessel.speed_kn,
              "kind": getattr(detection, "kind", None), "imo_pass": flags.get("imo_pass")}
+    props.update(speed_properties(vessel, detection, kt_rows))
     return dict(vessel=vessel, trial_id=trial_id, frame=frame, detection=detection,
                 kt_rows=list(kt_rows), simulations=sims,
                 events=trial_events(detection, flags.get("warnings")), properties=props,
@@ -97,9 +118,10 @@ def trace_inputs(vessel, trial_id, frame, detection, kt_rows, gap_report, flags,
 def make_trace(out_dir, trial_id: str, vessel_id: str | None = None) -> tuple[Path, str, str]:
     """``seatrial trace``: write one trial's trace now, from the stored Parquet and tables.
 
-    Reads the vessel, the trial's normalized Parquet, its kt_estimates and
-    zigzag_characteristics rows from ``OUT/fleet.duckdb``, re-runs detection on the frame
-    (as ``worker.process_vessel`` does for traces), writes ``OUT/traces/<vessel>/<trial>.rrd``
+    Reads the vessel, the trial's normalized Parquet with the detection stored in it (the
+    run's, made with the sidecar; ``worker.stored_detection``, as ``worker.process_vessel``
+    does for traces), its kt_estimates and zigzag_characteristics rows from
+    ``OUT/fleet.duckdb``, writes ``OUT/traces/<vessel>/<trial>.rrd``
     and the layout ``OUT/traces/seatrial.rbl``, and records the path in
     ``trials.trace_path``. Returns (path, vessel_id, trial_id).
 
@@ -113,15 +135,13 @@ def make_trace(out_dir, trial_id: str, vessel_id: str | None = None) -> tuple[Pa
     """
     import dataclasses
 
-    from seatrial import detect
     from seatrial.errors import SeatrialError
     from seatrial.report import traces
     from seatrial.run.driver import DB_NAME, _vessel_from_row
     from seatrial.run.lock import RunLock
-    from seatrial.run.worker import read_normalized
+    from seatrial.run.worker import stored_detection
     from seatrial.store import db
     from seatrial.store.queries import find_trial
-    from seatrial.vessel import TrialMeta
 
     out_dir = Path(out_dir)
     dbp = out_dir / DB_NAME
@@ -143,16 +163,14 @@ def make_trace(out_dir, trial_id: str, vessel_id: str | None = None) -> tuple[Pa
                     [vessel_id, trial_id])
         parquet = out_dir / trow["normalized_path"]
         try:
-            frame = read_normalized(parquet)
+            frame, det, note = stored_detection(parquet, vessel)
         except OSError as exc:
             raise SeatrialError(f"{parquet}: cannot read the normalized trial: {exc}") from None
-        det = detect.detect_trial(frame, vessel, TrialMeta())
-        if char is not None and char.get("psi0_deg") is not None:  # the stored detection wins
-            det = dataclasses.replace(det, psi0_deg=char["psi0_deg"],
-                                      trigger_nominal_deg=char.get("trigger_nominal_deg", det.trigger_nominal_deg),
-                                      rudder_nominal_deg=char.get("rudder_nominal_deg", det.rudder_nominal_deg))
+        if det is not None and det.approach_speed_mps is None and trow.get("approach_speed_mps") is not None:
+            det = dataclasses.replace(det, approach_speed_mps=trow["approach_speed_mps"],
+                                      approach_speed_source=trow.get("approach_speed_source"))
         flags = {"imo_pass": None if char is None else char.get("imo_pass"),
-                 "warnings": [w for w in (trow.get("warnings") or "").split("; ") if w]}
+                 "warnings": [w for w in (trow.get("warnings") or "").split("; ") if w] + ([note] if note else [])}
         kwargs = trace_inputs(vessel, trial_id, frame, det, kt_rows, None, flags, characteristics=char)
         path = traces.write_trace(traces.trace_path(out_dir, vessel_id, trial_id), **kwargs)
         traces.write_blueprint(out_dir / "traces")
@@ -195,9 +213,11 @@ def summary_frames(con) -> dict[str, pd.DataFrame]:
     out["kt"] = _df(con, """
         SELECT k.vessel_id, k.trial_id, t.rudder_nominal_deg AS d, t.first_side, k.method,
                k.K, k.T, k.K_prime, k.T_prime, k.delta_r, k.status,
-               c.imo_pass
+               c.imo_pass, k.speed_mps, t.approach_speed_source, k.K_full_scale, k.T_full_scale,
+               v.scale_ratio
         FROM kt_estimates k JOIN trials t USING (vessel_id, trial_id)
         LEFT JOIN zigzag_characteristics c USING (vessel_id, trial_id)
+        LEFT JOIN vessels v USING (vessel_id)
         WHERE t.in_archive ORDER BY k.vessel_id, k.trial_id, k.method""")
     out["lambda"] = _df(con, """SELECT * FROM weighting_factors ORDER BY vessel_id, speed_constraint """)
     out["criterion"] = _df(con, """SELECT vessel_id, scope, speed_constraint, J, J_course, J_rudder, J_rate, kp, kd

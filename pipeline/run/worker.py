@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import math
 import time
 import traceback
 from pathlib import Path
@@ -137,29 +136,6 @@ def stored_detection(path: Path, vessel: Vessel):
                         "re-detected from the data alone, without the sidecar")
 
 
-# ---------------------------------------------------------------- the approach speed
-
-def approach_speed_of(frame: pd.DataFrame, det, vessel: Vessel):
-    """The trial's approach speed (seatrial.physics.speed.approach_speed) over the window of
-    the base course (detect.APPROACH_WINDOW_S before the first execute; the whole record
-    without executes), and the warning of a nominal fallback (None when measured)."""
-    from seatrial import detect
-    from seatrial.physics.speed import NOMINAL, approach_speed
-
-    ch = getattr(det, "characteristics", None) or {}
-    t_ex = ch.get("t_first_execute_s")
-    speed = frame["speed_mps"].to_numpy(dtype=float) if "speed_mps" in frame.columns else None
-    res = approach_speed(frame["t"].to_numpy(dtype=float), speed,
-                         float(t_ex) if t_ex is not None else math.nan, vessel.speed_mps,
-                         window_s=detect.APPROACH_WINDOW_S, min_samples=detect.MIN_APPROACH_SAMPLES)
-    warning = None
-    if res.source == NOMINAL:
-        warning = (f"approach speed not measured: {res.reason}; K', T' use the nominal vessel.toml "
-                   f"speed_kn = {vessel.speed_kn:g} kn ({vessel.speed_mps:.3f} m/s), "
-                   f"approach_speed_source = 'nominal'")
-    return res, warning
-
-
 def _reject(job: TrialJob, reason: str, lines_total=None, lines_bad=None) -> TrialResult:
     """The result of a rejected trial: its ledger row with ``reason``, no trial rows."""
     row = dict(job.file_row, status="rejected", reason=reason,
@@ -216,7 +192,7 @@ def process_trial(job: TrialJob) -> TrialResult:
     try:
         det = detect.detect_trial(frame, job.vessel, job.meta)
         warnings += list(det.warnings)
-        speed, why = approach_speed_of(frame, det, job.vessel)
+        speed, why = identify.approach_speed_of(frame, det, job.vessel)
         det.approach_speed_mps, det.approach_speed_source = speed.speed_mps, speed.source
         if why:
             warnings.append(why)
