@@ -58,7 +58,7 @@ def approach_speed(t, speed_mps, t_first_execute_s, nominal_mps: float, *, windo
     -------
     ApproachSpeed: the mean of the finite speed samples with
     ``max(t[0], t_ex - window_s) <= t <= t_ex``, source 'measured'; the nominal speed with
-    source 'nominal' and the reason when there is no speed column, fewer than
+    source 'nominal' and the reason when there is no speed column or no finite speed, fewer than
     ``min_samples`` finite samples in the window, or a mean that is not finite or not above
     MIN_MEASURED_SPEED_MPS.
 
@@ -83,6 +83,8 @@ def approach_speed(t, speed_mps, t_first_execute_s, nominal_mps: float, *, windo
                          f"{t.shape[0] if t.ndim else 0} times")
     if t.size == 0:
         return nominal("the record is empty")
+    if not np.isfinite(s).any():
+        return nominal("the record has no speed (speed_mps has no finite value: no SOG or STW logged)")
     t_end = float(t_first_execute_s) if t_first_execute_s is not None and math.isfinite(t_first_execute_s) \
         else float(np.nanmax(t))
     t_lo = max(float(np.nanmin(t)), t_end - window_s) if t_first_execute_s is not None \
@@ -92,7 +94,7 @@ def approach_speed(t, speed_mps, t_first_execute_s, nominal_mps: float, *, windo
     where = (f"over the approach {t_lo:.1f}-{t_end:.1f} s" if t_first_execute_s is not None
              and math.isfinite(t_first_execute_s) else "over the record")
     if n < min_samples:
-        return nominal(f"{n} finite speed sample(s) {where} (fewer than {min_samples})", (t_lo, t_end))
+        return nominal(f"{n} finite speed_mps sample(s) {where} (fewer than {min_samples})", (t_lo, t_end))
     u = float(np.mean(s[sel]))
     if not (math.isfinite(u) and u > MIN_MEASURED_SPEED_MPS):
         return nominal(f"the mean measured speed {where} is {u:.3g} m/s (not a ship's approach speed, "
