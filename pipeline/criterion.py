@@ -247,9 +247,9 @@ def record_criterion(frame, detection, vessel: Vessel, trial_id: str | None = No
     ``record_kind = 'zigzag'``. Course deviation from the segment's mean
     heading; rudder as logged; r' = r L / U. U of a zigzag record is the trial's one
     speed, its approach speed (``detection.approach_speed_mps``, the speed of its K', T';
-    docs/conventions.md §5); of a course-keeping segment the segment's mean
-    ``speed_mps`` (Hasegawa §2.5 allows the mean speed), else the approach speed, else
-    the vessel.toml speed. Both constraints; variants ``raw`` and ``wave_filtered`` (r through
+    docs/conventions.md §5); of a course-keeping segment (or a detection without an
+    approach speed) the segment's mean ``speed_mps`` (Hasegawa §2.5 allows the mean
+    speed), else the approach speed, else the vessel.toml speed. Both constraints; variants ``raw`` and ``wave_filtered`` (r through
     :func:`~seatrial.physics.hasegawa.wave_filter_yaw_rate`). A segment too
     short or without a signal gives a row with status != 'ok' and a reason; a J
     that is not finite (one absurd sample, e.g. a 1e308 rate-of-turn cell, makes the
@@ -289,12 +289,12 @@ def record_criterion(frame, detection, vessel: Vessel, trial_id: str | None = No
             variants = {"raw": (None, reason), "wave_filtered": (None, reason)}
         else:
             u0 = getattr(detection, "approach_speed_mps", None)
-            u0 = float(u0) if u0 is not None and math.isfinite(u0) and u0 > 0 else vessel.speed_mps
-            if kind == "zigzag":
+            u0 = float(u0) if u0 is not None and math.isfinite(u0) and u0 > 0 else None
+            if kind == "zigzag" and u0 is not None:
                 speed = u0
             else:
                 spd = float(np.nanmean(u["speed_mps"])) if np.any(np.isfinite(u["speed_mps"])) else math.nan
-                speed = spd if math.isfinite(spd) and spd > 0.5 else u0
+                speed = spd if math.isfinite(spd) and spd > 0.5 else (u0 or vessel.speed_mps)
             r = u["yaw_rate_deg_s"]
             variants["raw"] = (r, None)
             try:
