@@ -554,6 +554,11 @@ def _asymmetry_text(fit: Fit, trials: list[Trial]) -> str:
                   "do not settle which.")
 
 
+def _fmt_speed(u: float) -> str:
+    """A speed [m/s] to three significant digits, two decimals below 10 m/s (1.20, 8.05, 12.3)."""
+    return f"{u:.2f}" if abs(u) < 10 else f"{u:.3g}"
+
+
 def _speed_line(trials: list[Trial]) -> str:
     drops: dict[float, list[float]] = {}
     u0 = []
@@ -566,8 +571,8 @@ def _speed_line(trials: list[Trial]) -> str:
     parts = ", ".join(f"{a:g}° zigzags {100 * min(v):.0f}–{100 * max(v):.0f} %"
                       if round(100 * min(v)) != round(100 * max(v)) else f"{a:g}° zigzags {100 * max(v):.0f} %"
                       for a, v in sorted(drops.items()))
-    lo, hi = min(u0), max(u0)
-    app = f"{lo:.3g} m/s" if f"{lo:.3g}" == f"{hi:.3g}" else f"{lo:.3g}–{hi:.3g} m/s"
+    lo, hi = _fmt_speed(min(u0)), _fmt_speed(max(u0))
+    app = f"{lo} m/s" if lo == hi else f"{lo}–{hi} m/s"
     return (f"  Measured speed: approach {app}; it drops during the zigzags by {parts} "
             "(10th percentile of its 30 s mean, over the approach speed).")
 
@@ -902,7 +907,7 @@ def _speed_source_text(vt: _VesselTrials) -> str:
                 how += f", {len(vt.speeds) - n_meas} of them at the nominal speed (not measured)"
     else:
         how = "the nominal vessel.toml speed: no trial has a measured approach speed"
-    return f"L = {vt.L:.4g} m, U = {vt.U:.3g} m/s, {how}"
+    return f"L = {vt.L:.4g} m, U = {_fmt_speed(vt.U)} m/s, {how}"
 
 
 def _full_scale_text(vt: _VesselTrials, p: dict) -> str:
@@ -911,7 +916,7 @@ def _full_scale_text(vt: _VesselTrials, p: dict) -> str:
         return ""
     Kf, Tf = full_scale_kt(p["K"], p["T"], vt.scale_ratio)
     return (f"; at full scale (scale ratio {vt.scale_ratio:g}, Froude): K = {Kf:.4g} 1/s, T = {Tf:.4g} s, "
-            f"L = {vt.L * vt.scale_ratio:.4g} m, U = {vt.U * math.sqrt(vt.scale_ratio):.3g} m/s")
+            f"L = {vt.L * vt.scale_ratio:.4g} m, U = {_fmt_speed(vt.U * math.sqrt(vt.scale_ratio))} m/s")
 
 
 def _narrative(vt: _VesselTrials, base: Fit, base_gaps: dict, steps: list[_Step], final: Fit,

@@ -86,8 +86,9 @@ VESSEL_KEYS: tuple[Key, ...] = (
     Key("draught_m", "number", "m", "mean draught d", "criterion", required=True, range=(0.05, 35.0)),
     Key("block_coefficient", "number", "-", "block coefficient C_B", "criterion", required=True,
         range=(0.3, 0.95)),
-    Key("speed_kn", "number", "kn", "approach speed U of the trials", "identify (K', T'), detect (IMO L/V), "
-        "criterion", required=True, range=(0.5, 45.0)),
+    Key("speed_kn", "number", "kn", "nominal approach speed of the trials: the IMO L/V, and K', T' of a "
+        "trial only when its measured approach speed is missing (flagged; docs/conventions.md §5)",
+        "detect (IMO L/V), identify, criterion, gaps (fallback U)", required=True, range=(0.5, 45.0)),
     Key("rudder_area_m2", "number", "m^2", "movable rudder area A_R", "criterion (R'dd)", required=True,
         range=(0.001, 500.0)),
     Key("rudder_aspect_ratio", "number", "-", "rudder aspect ratio Lambda (Fujii's f_alpha); estimated "
@@ -108,7 +109,8 @@ VESSEL_KEYS: tuple[Key, ...] = (
         "absent", "criterion (R'dd)", range=(0.0, 20.0)),
     Key("scale_ratio", "number", "-", "lambda = ship length / model length, for free-running model tests "
         "whose particulars (lpp_m, speed_kn, ...) are the model's; the IMO verdict uses the full-scale "
-        "L/V = model L/V * sqrt(lambda) (Froude scaling); 1 for a ship", "detect (IMO L/V)",
+        "L/V = model L/V * sqrt(lambda) (Froude scaling), K and T are also reported at full scale "
+        "(K / sqrt(lambda), T sqrt(lambda)); 1 for a ship", "detect (IMO L/V), identify, gaps (full-scale K, T)",
         default=1.0, range=(1.0, 200.0)),
 )
 
