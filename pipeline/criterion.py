@@ -249,7 +249,8 @@ def record_criterion(frame, detection, vessel: Vessel, trial_id: str | None = No
     speed, its approach speed (``detection.approach_speed_mps``, the speed of its K', T';
     docs/conventions.md §5); of a course-keeping segment (or a detection without an
     approach speed) the segment's mean ``speed_mps`` (Hasegawa §2.5 allows the mean
-    speed), else the approach speed, else the vessel.toml speed. Both constraints; variants ``raw`` and ``wave_filtered`` (r through
+    speed), else the approach speed, else the vessel.toml speed. Both constraints; variants
+    ``raw`` and ``wave_filtered`` (r through
     :func:`~seatrial.physics.hasegawa.wave_filter_yaw_rate`). A segment too
     short or without a signal gives a row with status != 'ok' and a reason; a J
     that is not finite (one absurd sample, e.g. a 1e308 rate-of-turn cell, makes the

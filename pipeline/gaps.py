@@ -65,7 +65,7 @@ from seatrial.physics.gap_fit import (
     start_for,
     whiten,
 )
-from seatrial.physics.speed import approach_speed, full_scale_kt
+from seatrial.physics.speed import approach_speed
 
 BIC_THRESHOLD = -10.0
 MAX_STEPS = 4
@@ -700,7 +700,8 @@ class _VesselTrials:
     amplitudes and sides) and ``held`` (evaluated only), the fit interval h [s], the length
     L [m] and the one speed U [m/s] of K' = K L/U, T' = T U/L and of the search's
     nondimensional bounds (the median of the trials' approach speeds), the trials skipped
-    (reasons)."""
+    (reasons). For a model test (``scale_ratio`` != 1) everything is at full scale
+    (:func:`_prepare_vessel`)."""
 
     vessel_id: str
     h: float
@@ -732,13 +733,36 @@ class _Step:
     per_trial: dict
 
 
-def _trial_speed(det) -> tuple[float | None, str | None]:
+def _trial_speed(det, froude: float = 1.0) -> tuple[float | None, str | None]:
     """(approach speed [m/s], source) the trial worker stored in the detection (the speed of the
-    trial's kt_estimates), or (None, None) for a detection without one."""
+    trial's kt_estimates), times ``froude`` (sqrt(lambda): at full scale), or (None, None) for a
+    detection without one."""
     u = getattr(det, "approach_speed_mps", None)
     if u is not None and math.isfinite(u) and u > 0:
-        return float(u), getattr(det, "approach_speed_source", None) or "measured"
+        return float(u) * froude, getattr(det, "approach_speed_source", None) or "measured"
     return None, None
+
+
+#: frame columns that are speeds [m/s] (times sqrt(lambda) at full scale) and rates [deg/s] (over it)
+_SPEED_COLUMNS = ("speed_mps", "sog_mps", "stw_mps")
+_RATE_COLUMNS = ("yaw_rate_deg_s",)
+
+
+def _at_full_scale(frame, froude: float):
+    """A model test's frame at full scale by Froude similarity (docs/conventions.md §5 "Model
+    scale"): t times ``froude`` = sqrt(lambda), speeds times it, yaw rates over it; angles are
+    unchanged. The frame itself is not modified."""
+    if froude == 1.0:
+        return frame
+    out = frame.copy()
+    out["t"] = np.asarray(frame["t"], dtype=float) * froude
+    for c in _SPEED_COLUMNS:
+        if c in out:
+            out[c] = np.asarray(out[c], dtype=float) * froude
+    for c in _RATE_COLUMNS:
+        if c in out:
+            out[c] = np.asarray(out[c], dtype=float) / froude
+    return out
 
 
 def _prepare_vessel(vessel, trials) -> _VesselTrials:
@@ -746,17 +770,26 @@ def _prepare_vessel(vessel, trials) -> _VesselTrials:
     the coarsest logging interval if coarser), split into the trials fitted on and those only
     evaluated. The speed U is the median of the trials' approach speeds (each trial's one
     speed, the one of its kt_estimates; docs/conventions.md §5), the nominal vessel.toml
-    speed when none is measured."""
+    speed when none is measured.
+
+    A model test (vessel ``scale_ratio`` lambda != 1) is analysed at full scale (Froude: times
+    and speeds times sqrt(lambda), L times lambda; :func:`_at_full_scale`), so the workflow's
+    fixed times (the 1 s fit grid, the 30 s speed means, the bounds of dead time and wave
+    period) mean what they mean for a ship, and a model test and its full-scale record give the
+    same result: every time, rate, K and T of the rows and the narrative is at full scale."""
     vid = getattr(vessel, "id", "vessel")
-    zz = [(str(tid), fr, det) for tid, fr, det in trials if getattr(det, "kind", "zigzag") == "zigzag"]
+    lam = float(getattr(vessel, "scale_ratio", 1.0) or 1.0)
+    froude = math.sqrt(lam)
+    zz = [(str(tid), _at_full_scale(fr, froude), det) for tid, fr, det in trials
+          if getattr(det, "kind", "zigzag") == "zigzag"]
     dts = [float(np.median(np.diff(np.asarray(fr["t"], dtype=float)))) for _, fr, _ in zz if len(fr) > 1]
     h = max([FIT_DT_S] + [d for d in dts if np.isfinite(d)])
     prepared = []
     skipped = []
     speeds = {}
-    nominal = float(getattr(vessel, "speed_mps", 7.0))
+    nominal = float(getattr(vessel, "speed_mps", 7.0)) * froude
     for trial_id, frame, det in zz:
-        u0, src = _trial_speed(det)
+        u0, src = _trial_speed(det, froude)
         try:
             prepared.append(_prepare(trial_id, frame, det, h, u0 if src == "measured" else None))
         except IdentificationError as exc:
@@ -769,7 +802,7 @@ def _prepare_vessel(vessel, trials) -> _VesselTrials:
         speeds[trial_id] = (u0, src) if src == "measured" else (nominal, "nominal")
     if not prepared:
         raise IdentificationError(f"vessel {vid}: no usable zigzag trial for the model-gap workflow")
-    L = float(getattr(vessel, "lpp_m", 100.0))
+    L = float(getattr(vessel, "lpp_m", 100.0)) * lam
     measured = [u for u, src in speeds.values() if src == "measured"]
     if measured:
         U, U_source = float(np.median([u for u, _ in speeds.values()])), "measured"
@@ -777,8 +810,7 @@ def _prepare_vessel(vessel, trials) -> _VesselTrials:
         U, U_source = nominal, "nominal"
     fit_idx, eval_idx = _choose_fit_trials(prepared, MAX_FIT_TRIALS)
     return _VesselTrials(vid, h, [prepared[i] for i in fit_idx], [prepared[i] for i in eval_idx],
-                         len(prepared), skipped, L, U, U_source,
-                         float(getattr(vessel, "scale_ratio", 1.0) or 1.0), speeds)
+                         len(prepared), skipped, L, U, U_source, lam, speeds)
 
 
 def _fit_base(vt: _VesselTrials) -> tuple[dict, Fit]:
@@ -910,13 +942,15 @@ def _speed_source_text(vt: _VesselTrials) -> str:
     return f"L = {vt.L:.4g} m, U = {_fmt_speed(vt.U)} m/s, {how}"
 
 
-def _full_scale_text(vt: _VesselTrials, p: dict) -> str:
-    """K, T of a model test at full scale (Froude, physics.speed.full_scale_kt); '' at lambda = 1."""
+def _model_scale_text(vt: _VesselTrials, p: dict) -> str:
+    """For a model test (lambda != 1; '' for a ship): the workflow ran at full scale, and K, T,
+    L, U at model scale (Froude, physics.speed.full_scale_kt inverted)."""
     if abs(vt.scale_ratio - 1.0) < 1e-12:
         return ""
-    Kf, Tf = full_scale_kt(p["K"], p["T"], vt.scale_ratio)
-    return (f"; at full scale (scale ratio {vt.scale_ratio:g}, Froude): K = {Kf:.4g} 1/s, T = {Tf:.4g} s, "
-            f"L = {vt.L * vt.scale_ratio:.4g} m, U = {_fmt_speed(vt.U * math.sqrt(vt.scale_ratio))} m/s")
+    r = math.sqrt(vt.scale_ratio)
+    return (f"; a model test (scale ratio {vt.scale_ratio:g}), analysed at full scale by Froude scaling: "
+            f"at model scale K = {p['K'] * r:.4g} 1/s, T = {p['T'] / r:.4g} s, L = {vt.L / vt.scale_ratio:.4g} m, "
+            f"U = {_fmt_speed(vt.U / r)} m/s")
 
 
 def _narrative(vt: _VesselTrials, base: Fit, base_gaps: dict, steps: list[_Step], final: Fit,
@@ -929,7 +963,7 @@ def _narrative(vt: _VesselTrials, base: Fit, base_gaps: dict, steps: list[_Step]
     lines = [f"Vessel {vt.vessel_id}: {len(prepared)} zigzag trial(s) "
              f"({', '.join(sorted({f'{tr.amp_deg:g}/{tr.trigger_deg:g}' for tr in prepared}))}).",
              f"Base model: first-order Nomoto, {_fmt_KT(base)} (K' = {Kp:.2f}, T' = {Tp:.2f}; "
-             f"{_speed_source_text(vt)}){_full_scale_text(vt, p)}; gap: {_gap_line(base, base_gaps)}.",
+             f"{_speed_source_text(vt)}){_model_scale_text(vt, p)}; gap: {_gap_line(base, base_gaps)}.",
              f"  The gap concentrates {_concentration(prepared, base, base_gaps)}."]
     sp_line = _speed_line(prepared)
     if sp_line:

@@ -345,3 +345,105 @@ def test_marin_model_scale_full_scale_k_t_and_one_speed(name):
     assert oe_m["T_prime"] == pytest.approx(oe_f["T_prime"], rel=1e-4)
     # and the IMO verdict of the model uses the full-scale L/V (Froude: model L/V * sqrt(lambda))
     assert det_m.characteristics["l_over_v_s"] == pytest.approx(det_f.characteristics["l_over_v_s"], rel=1e-9)
+
+
+@pytest.mark.marin
+def test_marin_gap_workflow_gives_the_same_result_at_model_and_full_scale():
+    # the workflow runs a model test at full scale (Froude), so its fixed times (1 s fit grid,
+    # 30 s speed means) mean the same for both: before, the model test named nothing and the
+    # full-scale record Norrbin + drift
+    from seatrial import gaps
+
+    reps = {}
+    for scale in ("full", "model"):
+        trials = []
+        for name in ("10", "-10", "20", "-20"):
+            f = marin_frame(name)
+            v = KVLCC2 if scale == "full" else _model_vessel()
+            f = f if scale == "full" else _to_model_scale(f)
+            det, _, _, _ = _identified(f, v)
+            trials.append((f"zz_{name}_m", f, det))
+        reps[scale] = gaps.vessel_gaps(v, trials)
+    full, model = reps["full"], reps["model"]
+    assert model.effects == full.effects and full.effects
+    for a, b in zip(full.steps, model.steps):
+        assert b["rms_deg"] == pytest.approx(a["rms_deg"], rel=1e-6)
+        assert b["params"]["K"]["value"] == pytest.approx(a["params"]["K"]["value"], rel=1e-5)
+        assert b["params"]["T"]["value"] == pytest.approx(a["params"]["T"]["value"], rel=1e-5)
+    K = full.steps[0]["params"]["K"]["value"]
+    T = full.steps[0]["params"]["T"]["value"]
+    r = math.sqrt(LAMBDA)
+    text = model.narrative
+    assert "a model test (scale ratio 45.7), analysed at full scale by Froude scaling" in text
+    m = re.search(r"at model scale K = ([0-9.]+) 1/s, T = ([0-9.]+) s, L = ([0-9.]+) m", text)
+    assert float(m.group(1)) == pytest.approx(K * r, rel=1e-3)
+    assert float(m.group(2)) == pytest.approx(T / r, rel=1e-3)
+    assert float(m.group(3)) == pytest.approx(320.0 / LAMBDA, rel=1e-3)
+
+
+def _write_model_archive(root: Path, names=("10", "-20")) -> Vessel:
+    """The MARIN runs at model scale as canonical CSV (t_s, full precision) with the model's
+    vessel.toml (scale_ratio 45.7, nominal speed 15.5 kn / sqrt(lambda))."""
+    mv = _model_vessel()
+    vdir = root / mv.id
+    vdir.mkdir(parents=True)
+    write_vessel_toml(vdir / "vessel.toml", {
+        "id": mv.id, "name": mv.name, "hull_form": mv.hull_form, "lpp_m": mv.lpp_m, "beam_m": mv.beam_m,
+        "draught_m": mv.draught_m, "block_coefficient": mv.block_coefficient, "speed_kn": mv.speed_kn,
+        "rudder_area_m2": mv.rudder_area_m2, "propeller_diameter_m": mv.propeller_diameter_m,
+        "scale_ratio": LAMBDA})
+    for name in names:
+        f = _to_model_scale(marin_frame(name))
+        out = pd.DataFrame({"t_s": f["t"], "heading_deg": np.mod(f["heading_deg"], 360.0),
+                            "rudder_deg": f["rudder_deg"], "yaw_rate_deg_s": f["yaw_rate_deg_s"],
+                            "stw_mps": f["speed_mps"]})
+        out.to_csv(vdir / f"zz_{name}.csv", index=False, float_format="%.10g")
+        d = abs(int(name))
+        write_sidecar(vdir / f"zz_{name}.toml", {"kind": "zigzag", "rudder_deg": d, "trigger_deg": d})
+    return mv
+
+
+@pytest.mark.marin
+def test_marin_model_test_through_the_cli(tmp_path):
+    # the 7 m model through `seatrial run`: one speed per trial (measured, not the nominal), K'
+    # with it, K and T at full scale in kt_estimates, the CLI table and the narrative
+    from typer.testing import CliRunner
+
+    from seatrial.cli import app
+
+    mv = _write_model_archive(tmp_path / "archive")
+    out = tmp_path / "out"
+    res = CliRunner().invoke(app, ["run", str(tmp_path / "archive"), "--out", str(out), "--no-progress",
+                                   "--traces", "none"])
+    assert res.exit_code == 0, res.output
+    con = duckdb.connect(str(out / "fleet.duckdb"), read_only=True)
+    trials = con.execute("SELECT * FROM trials").df().set_index("trial_id")
+    kt = con.execute("SELECT * FROM kt_estimates WHERE status = 'ok'").df()
+    narrative = con.execute("SELECT narrative FROM gap_narratives").fetchone()[0]
+    assert con.execute("SELECT scale_ratio FROM vessels").fetchone()[0] == LAMBDA
+    con.close()
+    for name in ("10", "-20"):
+        row = trials.loc[f"zz_{name}"]
+        full = marin_frame(name)
+        det = detect.detect_trial(full, KVLCC2, TrialMeta())
+        u_full, _ = identify.approach_speed_of(full, det, KVLCC2)
+        assert row["approach_speed_source"] == "measured"
+        # the model's measured approach speed is the full-scale one over sqrt(lambda) (the model's
+        # approach is shorter than the window at both scales), not the nominal
+        assert row["approach_speed_mps"] == pytest.approx(u_full.speed_mps / math.sqrt(LAMBDA), rel=1e-6)
+        assert abs(row["approach_speed_mps"] - mv.speed_mps) > 1e-4
+    for r in kt.itertuples():
+        assert r.speed_mps == trials.loc[r.trial_id, "approach_speed_mps"]
+        assert r.K_prime == pytest.approx(r.K * mv.lpp_m / r.speed_mps, rel=1e-9)
+        assert r.K_full_scale == pytest.approx(r.K / math.sqrt(LAMBDA), rel=1e-12)
+        assert r.T_full_scale == pytest.approx(r.T * math.sqrt(LAMBDA), rel=1e-12)
+    assert "K full [1/s]" in res.output and "T full [s]" in res.output
+    oe = kt[kt.method == "output_error"].iloc[0]
+    assert f"{oe.K_full_scale:.4g}" in res.output and f"{oe.T_full_scale:.4g}" in res.output
+    # the narrative's K' uses the same speeds: U printed at full scale = median approach * sqrt(lambda)
+    u_med = float(np.median(trials["approach_speed_mps"]))
+    m = re.search(r"\(K' = ([0-9.]+), T' = ([0-9.]+); L = ([0-9.]+) m, U = ([0-9.]+) m/s, the median approach "
+                  r"speed of the 2 trials\); a model test", narrative)
+    assert m, narrative
+    assert float(m.group(4)) == pytest.approx(u_med * math.sqrt(LAMBDA), abs=0.006)
+    assert re.search(rf"at model scale .* U = {u_med:.2f} m/s", narrative)
