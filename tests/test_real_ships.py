@@ -447,3 +447,30 @@ def test_marin_model_test_through_the_cli(tmp_path):
     assert m, narrative
     assert float(m.group(4)) == pytest.approx(u_med * math.sqrt(LAMBDA), abs=0.006)
     assert re.search(rf"at model scale .* U = {u_med:.2f} m/s", narrative)
+
+
+def test_the_stored_detection_survives_a_rerun_that_does_not_reingest_it(ship_run, tmp_path):
+    # a new trial makes the vessel phase run again; the unchanged trials are not re-ingested, so
+    # their detection comes from their Parquet: the sidecar's 'other' still keeps zz10_other out
+    import shutil
+
+    out, _ = ship_run
+    archive = tmp_path / "archive"
+    _ship_archive(archive)
+    shutil.copytree(out, tmp_path / "out")
+    rng = np.random.default_rng(5)
+    U, L = VESSEL["speed_kn"] * KNOT, VESSEL["lpp_m"]
+    rec = simulate_zigzag_record(LinearNomoto(2.0 * U / L, 2.5 * L / U, 0.0), 20, 20, first_side=1,
+                                 rate_hz=1.0, rng=rng, speed_mps=U_SIM, approach_s=60.0)
+    write_nmea_tag(archive / "ship" / "zz20_s.nmea", rec)
+    write_sidecar(archive / "ship" / "zz20_s.toml", {"kind": "zigzag", "rudder_deg": 20, "trigger_deg": 20})
+    summary = runner.run(runner.RunOptions(archive=archive, out=tmp_path / "out", executor="serial", traces="none"))
+    assert summary.ingested == 1  # only the new trial was read; the three of `ship` were not
+    con = duckdb.connect(str(tmp_path / "out" / "fleet.duckdb"), read_only=True)
+    files = con.execute("SELECT path, status FROM files").df().set_index("path")["status"]
+    gaps = set(con.execute("SELECT DISTINCT trial_id FROM model_gaps WHERE vessel_id = 'ship'").df()["trial_id"])
+    text = con.execute("SELECT narrative FROM gap_narratives WHERE vessel_id = 'ship'").fetchone()[0]
+    con.close()
+    assert files["ship/zz10_other.nmea"] == "ingested"
+    assert gaps - {"", None} == {"zz10", "zz20", "zz20_s"}
+    assert text.startswith("Vessel ship: 3 zigzag trial(s)")
