@@ -589,13 +589,20 @@ def _speed_loss_verdict(trials: list[Trial], log: list, effects: list[str]) -> s
     res = [(i + 1, d["speed_loss"]) for i, d in enumerate(log) if "speed_loss" in d]
     if not res:
         return ""
+    def why(d) -> str:  # the test of the workflow's choice (_choose) this step failed
+        fails = []
+        if d[0] >= BIC_THRESHOLD:
+            fails.append(f"ΔBIC not below {BIC_THRESHOLD:g}")
+        if d[1] < MIN_RSS_REDUCTION:
+            fails.append(f"under the {100 * MIN_RSS_REDUCTION:.0f} % floor")
+        return " and ".join(fails) or "another effect fitted better"
+
     txt = "; ".join(f"at step {i}: ΔBIC {d[0]:.1f}, {max(0.0, 100 * d[1]):.1f} % of the whitened RSS, "
-                    f"exponent p = {d[2].params()['exponent']:.2f}" for i, d in res)
+                    f"exponent p = {d[2].params()['exponent']:.2f} ({why(d)})" for i, d in res)
     return (f"  Speed loss tried (K ∝ (U/U0)^p, T ∝ (U0/U)^p with the measured speed, p = 1 for constant "
-            f"K', T'): {txt}. Not significant: the speed drops by up to {100 * max(big):.0f} %, but the yaw "
-            "response does not follow the speed as these scalings predict (it removes at most "
-            f"{max(0.0, 100 * max(d[1] for _, d in res)):.1f} % of the residual, below the "
-            f"{100 * MIN_RSS_REDUCTION:.0f} % floor): the speed drop does not explain the gap.")
+            f"K', T'): {txt}. Not named: the speed drops by up to {100 * max(big):.0f} %, but the yaw "
+            "response does not follow the speed as these scalings predict: the speed drop does not explain "
+            "the gap.")
 
 
 def _concentration(trials: list[Trial], fit: Fit, gaps: dict) -> str:

@@ -358,3 +358,21 @@ def test_integrator_fit_reuses_the_residual_batch_for_its_jacobian(monkeypatch):
     J = prob.jac(th, lo, hi, sc)
     assert np.array_equal(f, f_ref) and np.array_equal(J, J_ref)
     assert len(calls) == 1  # one batch for the residual and its Jacobian
+
+
+def test_speed_loss_verdict_names_the_test_each_step_failed():
+    """A step that removed 7.7 % of the residual (above the 5 % floor) but with ΔBIC +1.0 failed the
+    BIC test, not the floor (kvlcc2 MMG 1:45.7, before: 'removes at most 7.7 % ... below the 5 % floor')."""
+    from types import SimpleNamespace
+
+    from seatrial.gaps import _speed_loss_verdict
+
+    fit = SimpleNamespace(params=lambda: {"exponent": 0.17})
+    trials = [SimpleNamespace(approach={"speed_drop": 0.27, "speed_mps": 1.1}, speed_varies=True)]
+    log = [{"speed_loss": (3.2, 0.0, fit)}, {"speed_loss": (1.0, 0.077, fit)}, {"speed_loss": (-40.0, 0.02, fit)}]
+    text = _speed_loss_verdict(trials, log, effects=[])
+    step1, step2, step3 = text.split("; at step ")
+    assert "ΔBIC not below -10 and under the 5 % floor" in step1
+    assert "7.7 %" in step2 and "(ΔBIC not below -10)" in step2 and "floor" not in step2
+    assert "(under the 5 % floor)" in step3 and "ΔBIC not below" not in step3
+    assert "below the 5 % floor" not in text
