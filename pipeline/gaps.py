@@ -599,10 +599,15 @@ def _speed_loss_verdict(trials: list[Trial], log: list, effects: list[str]) -> s
 
     txt = "; ".join(f"at step {i}: ΔBIC {d[0]:.1f}, {max(0.0, 100 * d[1]):.1f} % of the whitened RSS, "
                     f"exponent p = {d[2].params()['exponent']:.2f} ({why(d)})" for i, d in res)
-    return (f"  Speed loss tried (K ∝ (U/U0)^p, T ∝ (U0/U)^p with the measured speed, p = 1 for constant "
-            f"K', T'): {txt}. Not named: the speed drops by up to {100 * max(big):.0f} %, but the yaw "
-            "response does not follow the speed as these scalings predict: the speed drop does not explain "
-            "the gap.")
+    head = (f"  Speed loss tried (K ∝ (U/U0)^p, T ∝ (U0/U)^p with the measured speed, p = 1 for constant "
+            f"K', T'): {txt}. Not named: ")
+    beaten = [i for i, d in res if why(d) == "another effect fitted better"]
+    if beaten:
+        return head + (f"it passed both tests at step {', '.join(map(str, beaten))}, but another effect fitted "
+                       f"the same data better there; the speed drops by up to {100 * max(big):.0f} %, and these "
+                       "data do not separate a speed-dependent K, T from the effect named instead.")
+    return head + (f"the speed drops by up to {100 * max(big):.0f} %, but the yaw response does not follow the "
+                   "speed as these scalings predict: the speed drop does not explain the gap.")
 
 
 def _concentration(trials: list[Trial], fit: Fit, gaps: dict) -> str:

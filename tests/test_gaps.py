@@ -376,3 +376,18 @@ def test_speed_loss_verdict_names_the_test_each_step_failed():
     assert "7.7 %" in step2 and "(ΔBIC not below -10)" in step2 and "floor" not in step2
     assert "(under the 5 % floor)" in step3 and "ΔBIC not below" not in step3
     assert "below the 5 % floor" not in text
+
+
+def test_speed_loss_verdict_when_another_effect_fitted_better():
+    """Speed loss passing both tests but beaten by another candidate is not 'does not explain the gap'
+    (MMG KVLCC2 1:45.7 at full scale: step 2 ΔBIC -244.8, 7.5 %, second order named instead)."""
+    from types import SimpleNamespace
+
+    from seatrial.gaps import _speed_loss_verdict
+
+    fit = SimpleNamespace(params=lambda: {"exponent": 0.21})
+    trials = [SimpleNamespace(approach={"speed_drop": 0.33, "speed_mps": 8.0}, speed_varies=True)]
+    text = _speed_loss_verdict(trials, [{"speed_loss": (-38.2, 0.02, fit)}, {"speed_loss": (-244.8, 0.075, fit)}],
+                               effects=["heading_drift", "second_order"])
+    assert "(another effect fitted better)" in text and "passed both tests at step 2" in text
+    assert "does not explain the gap" not in text
