@@ -34,6 +34,7 @@ K_PRIME_BOUNDS = (0.01, 100.0)
 T_PRIME_BOUNDS = (0.02, 200.0)
 ALPHA_R2_BOUNDS = (-0.3, 50.0)
 AT_BOUND_REL = 1e-3  # a parameter within this fraction of a bound (or of its scale) is "at the bound"
+DR_SPAN_REL = 1e-9  # delta_r column left after the per-trial projection, relative: below it delta_r is in their span
 
 
 # ----------------------------------------------------------------------------- data
@@ -188,7 +189,7 @@ class Problem:
         self._tau_cache: dict[float, np.ndarray] = {}
         self._cum: list[np.ndarray] | None = None
         self._lti_cache: tuple | None = None
-        self._const_cols: np.ndarray | None = None
+        self._const_basis: np.ndarray | None = None
         self.jac_bounds: tuple | None = None  # (lo, hi, sc): residual() also computes the Jacobian
         self._jcache: tuple | None = None
         self._mask = np.zeros((self.N, self.m))
@@ -198,7 +199,9 @@ class Problem:
             self._heading[i, :tr.n] = tr.heading
         # every trial's grid is a prefix of the longest one's (t = k h from 0)
         self._tmax = trials[int(np.argmax(self.sizes))].t
-        self._tgrid = self._tmax * self._mask
+        self._bmask = self._mask.astype(bool)
+        self._equal_sizes = len(set(self.sizes)) == 1
+        self._size_groups = [(n, np.flatnonzero(np.asarray(self.sizes) == n)) for n in sorted(set(self.sizes))]
 
     # --- simulation (batched over copies of theta) ---------------------------------
     def _inputs(self, tau: float) -> np.ndarray:
@@ -307,19 +310,93 @@ class Problem:
         return out
 
     # --- projection ------------------------------------------------------------------
-    def _trial_cols(self, theta: dict) -> np.ndarray:
-        """The per-trial linear columns (offset, drift, wave pair) of every trial at once,
-        (N, m, p), zero beyond each trial's end (the trials share the grid t = k h)."""
-        if self._const_cols is None:
-            cols = [self._mask]
+    def _basis(self, theta: dict) -> np.ndarray:
+        """The linear columns shared by every trial on the common grid t = k h, (m, p): the
+        heading offset, the drift t / 60 (coefficient in deg/min), the wave sine and cosine;
+        not masked (trial i uses its first n_i rows: the grids are prefixes of the longest)."""
+        if self._const_basis is None:
+            cols = [np.ones(self.m)]
             if "heading_drift" in self.spec.effects:
-                cols.append(self._tgrid / 60.0)  # coefficient = drift [deg/min]
-            self._const_cols = np.stack(cols, axis=-1)
+                cols.append(self._tmax / 60.0)  # coefficient = drift [deg/min]
+            self._const_basis = np.column_stack(cols)
         if "wave_yaw" not in self.spec.effects:
-            return self._const_cols
+            return self._const_basis
         w = 2 * np.pi / theta["period_s"]
-        s, c = np.sin(w * self._tmax), np.cos(w * self._tmax)
-        return np.concatenate([self._const_cols, np.stack([s * self._mask, c * self._mask], axis=-1)], axis=-1)
+        return np.column_stack([self._const_basis, np.sin(w * self._tmax), np.cos(w * self._tmax)])
+
+    def _gram(self, B: np.ndarray) -> np.ndarray:
+        """Per trial the Gram matrix of its first n_i rows of B (m, p): (N, p, p), one product
+        per distinct trial length."""
+        G = np.empty((self.N, B.shape[1], B.shape[1]))
+        for n, idx in self._size_groups:
+            Bn = B[:n]
+            G[idx] = Bn.T @ Bn
+        return G
+
+    def _project(self, theta: np.ndarray, sim):
+        """The variable projection for one theta (see :meth:`solve`): returns the projected
+        residual (N, m) (zero beyond each trial's end), the per-trial coefficients (N, p), the
+        shared delta_r, the basis (m, p) and the per-trial r0 column (N, m) or None.
+
+        Every linear column but a per-trial r0 response (speed loss) is one row shared by
+        all trials, so the Gram matrices and right-hand sides are products with that basis
+        (the same sums as the per-trial design, without building it)."""
+        p = dict(zip(self.tnames, theta))
+        f, gcol, qcol = sim
+        mask = self._mask
+        B = self._basis(p)
+        q2 = None
+        if qcol is not None:
+            if qcol.ndim == 1:
+                B = np.column_stack([qcol, B])  # the r0 response: the same row for every trial
+            else:
+                q2 = qcol * mask
+        z = (self._heading - f) * mask
+        rhs = [z] if gcol is None else [z, (np.broadcast_to(gcol, f.shape) if gcol.ndim == 1 else gcol) * mask]
+        G = self._gram(B)
+        R = np.stack([r @ B for r in rhs], axis=-1)  # (N, p, 1 or 2)
+        if q2 is not None:
+            qB = q2 @ B
+            G = np.concatenate([np.concatenate([np.einsum("ij,ij->i", q2, q2)[:, None, None], qB[:, None, :]], axis=2),
+                                np.concatenate([qB[:, :, None], G], axis=2)], axis=1)
+            R = np.concatenate([np.stack([np.einsum("ij,ij->i", q2, r) for r in rhs], axis=-1)[:, None, :], R], axis=1)
+        try:
+            C = np.linalg.solve(G, R)
+        except np.linalg.LinAlgError:
+            A = self._design(B, q2)
+            C = np.stack([np.linalg.lstsq(A[i], np.stack([r[i, :n] for r in rhs], axis=-1), rcond=None)[0]
+                          for i, n in enumerate(self.sizes)])
+        E = []
+        for c, r in enumerate(rhs):
+            Cc = C[:, :, c]
+            if q2 is None:
+                E.append(r - (Cc @ B.T) * mask)
+            else:
+                E.append(r - (Cc[:, 1:] @ B.T) * mask - Cc[:, :1] * q2)
+        zc, Cz = E[0], C[:, :, 0]
+        dr = 0.0
+        if gcol is not None:
+            gc, Cg = E[1], C[:, :, 1]
+            den = float(np.einsum("ij,ij->", gc, gc))
+            # with a per-trial drift and a free r0 the delta_r column -K (t - T (1 - e^(-t/T)))
+            # lies in the span of the trial's own columns (docs/model_gaps.md, the twins):
+            # what is left of it after their projection is round-off, delta_r is not
+            # identified and is left at 0 (a ratio of round-offs gave drifts of 1e9 deg/min)
+            g_all = float(np.einsum("ij,ij->", rhs[1], rhs[1]))
+            dr = float(np.einsum("ij,ij->", gc, zc)) / den if den > DR_SPAN_REL * g_all else 0.0
+            zc = zc - dr * gc
+            Cz = Cz - dr * Cg
+        return zc, Cz, dr, B, q2
+
+    def _design(self, B: np.ndarray, q2: np.ndarray | None) -> list[np.ndarray]:
+        """Per trial its design matrix (n_i, p): [r0 response,] offset[, drift][, sin, cos]."""
+        if q2 is None:
+            return [B[:n] for n in self.sizes]
+        return [np.column_stack([q2[i, :n], B[:n]]) for i, n in enumerate(self.sizes)]
+
+    def _flat(self, zc: np.ndarray) -> np.ndarray:
+        """Trial rows of an (N, m) array, concatenated (each trial's first n_i values)."""
+        return zc.reshape(-1) if self._equal_sizes else zc[self._bmask]
 
     def solve(self, theta: np.ndarray, sim) -> dict:
         """Linear parameters for one theta; residuals and model per trial.
@@ -330,39 +407,14 @@ class Problem:
         (zero-padded beyond each trial's end, which adds nothing to the sums); the
         shared delta_r column last, over all trials.
         """
-        p = dict(zip(self.tnames, theta))
-        f, gcol, qcol = sim
-        mask = self._mask
-        A = self._trial_cols(p)
-        if qcol is not None:
-            q = (np.broadcast_to(qcol, f.shape) if qcol.ndim == 1 else qcol) * mask
-            A = np.concatenate([q[..., None], A], axis=-1)
-        z = (self._heading - f) * mask
-        if gcol is not None:
-            g = (np.broadcast_to(gcol, f.shape) if gcol.ndim == 1 else gcol) * mask
-            R = np.stack([z, g], axis=-1)
-        else:
-            R = z[..., None]
-        At = A.transpose(0, 2, 1)
-        try:
-            C = np.linalg.solve(At @ A, At @ R)
-        except np.linalg.LinAlgError:
-            C = np.stack([np.linalg.lstsq(A[i, :n], R[i, :n], rcond=None)[0]
-                          for i, n in enumerate(self.sizes)])
-        E = R - A @ C  # projected rhs, (N, m, 1 or 2)
-        zc, Cz = E[..., 0], C[..., 0]
-        dr = 0.0
-        if gcol is not None:
-            gc, Cg = E[..., 1], C[..., 1]
-            den = float(np.einsum("ij,ij->", gc, gc))
-            dr = float(np.einsum("ij,ij->", gc, zc)) / den if den > 0 else 0.0
-            zc = zc - dr * gc
-            Cz = Cz - dr * Cg
-        resid, model, coefs, B = [], [], [], []
+        zc, Cz, dr, B, q2 = self._project(theta, sim)
+        gcol = sim[1]
+        resid, model = [], []
         for i, tr in enumerate(self.trials):
             e = zc[i, :tr.n]
-            resid.append(e); model.append(tr.heading - e); coefs.append(Cz[i]); B.append(A[i, :tr.n])
-        return {"resid": resid, "model": model, "coef": coefs, "dr": dr, "B": B, "gcol": gcol}
+            resid.append(e); model.append(tr.heading - e)
+        return {"resid": resid, "model": model, "coef": list(Cz), "dr": dr, "B": self._design(B, q2),
+                "gcol": gcol}
 
     def residual(self, theta: np.ndarray) -> np.ndarray:
         """Residuals at theta (all trials, concatenated). With ``jac_bounds`` set (integrator
@@ -379,7 +431,7 @@ class Problem:
                 J, f0 = self._fd_jac(theta, groups, steps, copies, self.simulate(copies))
                 self._jcache = (theta.copy(), J)
                 return f0
-        return np.concatenate(self.solve(theta, self.simulate([theta])[0])["resid"])
+        return self._flat(self._project(theta, self.simulate([theta])[0])[0])
 
     def _n_sub_of(self, thetas: list[np.ndarray]) -> int:
         """Sub-steps :meth:`simulate` uses for a batch of copies (cubic core)."""
@@ -417,11 +469,11 @@ class Problem:
         return (J, f0) if with_f0 else J
 
     def _fd_jac(self, theta, groups, steps, copies, sims):
-        f0 = np.concatenate(self.solve(theta, sims[0])["resid"])
+        f0 = self._flat(self._project(theta, sims[0])[0])
         J = np.zeros((f0.size, theta.size))
         offs = np.concatenate([[0], np.cumsum(self.sizes)])
         for grp, st, sim, th in zip(groups, steps, sims[1:], copies[1:]):
-            d = (np.concatenate(self.solve(th, sim)["resid"]) - f0)
+            d = self._flat(self._project(th, sim)[0]) - f0
             if len(grp) == 1:
                 J[:, grp[0]] = d / st[grp[0]]
             else:
