@@ -360,12 +360,13 @@ def test_integrator_fit_reuses_the_residual_batch_for_its_jacobian(monkeypatch):
     assert len(calls) == 1  # one batch for the residual and its Jacobian
 
 
-def test_drift_after_neutral_rudder_recovers_the_hidden_drifts(monkeypatch):
+def test_drift_after_neutral_rudder_is_identified_as_the_difference_between_trials(monkeypatch):
     # forward model (seatrial.sim.gap_cases, 2 trials with hidden drifts of the same sign):
     # delta_r is named first (one shared ramp explains two same-sign drifts), the drifts at step
     # 2. With a free r0 the delta_r column lies in the span of each trial's (r0, offset, drift)
-    # columns (docs/model_gaps.md, the twins), so delta_r is not identified there: before, the
-    # ratio of two round-offs gave delta_r and drifts of -2.8e9 deg/min in the narrative.
+    # columns (docs/model_gaps.md, the twins): only the drifts' differences are identified, and
+    # the fit reports those (delta_r keeps the common ramp). Before, the ratio of two round-offs
+    # gave drifts of -2.8e9 deg/min in the narrative.
     from seatrial.sim import gap_cases as gc
 
     hidden = []
@@ -373,7 +374,10 @@ def test_drift_after_neutral_rudder_recovers_the_hidden_drifts(monkeypatch):
     monkeypatch.setattr(gc.fx, "make_plant", lambda e, K, T, **kw: hidden.append(kw) or real(e, K, T, **kw))
     rep = vessel_gaps(*synthetic_vessel("heading_drift", 2.0, 2000))
     assert rep.effects == ("neutral_rudder", "heading_drift")
-    fitted = [d["drift_deg_min"]["value"] for d in rep.steps[2]["params"]["per_trial"].values()]
-    truth = [kw["drift_deg_min"] for kw in hidden]
-    np.testing.assert_allclose(fitted, truth, atol=0.05)  # deg/min; noise 0.05 deg on 2 x ~250 s
+    fitted = np.array([d["drift_deg_min"]["value"] for d in rep.steps[2]["params"]["per_trial"].values()])
+    truth = np.array([kw["drift_deg_min"] for kw in hidden])
+    assert np.sign(truth[0]) == np.sign(truth[1])  # the case: one ramp explains both
+    assert fitted.sum() == pytest.approx(0.0, abs=1e-6)  # the common ramp is delta_r's
+    # deg/min; heading noise 0.05 deg on 2 records of ~250 s
+    assert fitted[0] - fitted[1] == pytest.approx(truth[0] - truth[1], abs=0.05)
     assert "e+0" not in rep.narrative.split("Step 2:")[1].split("\n")[0]

@@ -898,28 +898,50 @@ def etd_cells(h: float, ubar: np.ndarray, K: np.ndarray, T: np.ndarray, alpha: n
     r[0] = rk
     cubic = bool(np.any(al != 0.0))
     if cubic:
-        S = np.zeros((m, B))
         r3 = rk * rk * rk
         x = np.empty(B)
         x3 = np.empty(B)
         rn3 = np.empty(B)
-        for k in range(m):
-            ak_, cm, am, aw, sk = a[k], cmix[k], amix[k], alw[k], S[k]
-            for _ in range(n_sub):
-                np.multiply(ak_, rk, out=x)
-                x += cm
-                x -= am * r3
+        tmp = np.empty(B)
+        if n_sub == 1:
+            # one step per cell: the cell's r_k^3 + r_k+1^3 follows from r after the loop
+            # (the same products in the same order: bit-identical to summing in the loop)
+            for k in range(m):
+                np.multiply(a[k], rk, out=x)
+                x += cmix[k]
+                np.multiply(amix[k], r3, out=tmp)
+                x -= tmp
                 np.multiply(x, x, out=x3)
                 x3 *= x
                 x3 -= r3
-                x3 *= aw
+                x3 *= alw[k]
                 rk = x - x3
-                np.multiply(rk, rk, out=rn3)
-                rn3 *= rk
-                sk += r3
-                sk += rn3
-                r3, rn3 = rn3, r3
-            r[k + 1] = rk
+                r[k + 1] = rk
+                np.multiply(rk, rk, out=r3)
+                r3 *= rk
+            r3_all = r * r
+            r3_all *= r
+            S = r3_all[:-1] + r3_all[1:]
+        else:
+            S = np.zeros((m, B))
+            for k in range(m):
+                ak_, cm, am, aw, sk = a[k], cmix[k], amix[k], alw[k], S[k]
+                for _ in range(n_sub):
+                    np.multiply(ak_, rk, out=x)
+                    x += cm
+                    np.multiply(am, r3, out=tmp)
+                    x -= tmp
+                    np.multiply(x, x, out=x3)
+                    x3 *= x
+                    x3 -= r3
+                    x3 *= aw
+                    rk = x - x3
+                    np.multiply(rk, rk, out=rn3)
+                    rn3 *= rk
+                    sk += r3
+                    sk += rn3
+                    r3, rn3 = rn3, r3
+                r[k + 1] = rk
         d = n_sub * ch - Tk * (r[1:] - r[:-1]) - hal * S
     else:
         for k in range(m):

@@ -192,6 +192,7 @@ class Problem:
         self._const_basis: np.ndarray | None = None
         self.jac_bounds: tuple | None = None  # (lo, hi, sc): residual() also computes the Jacobian
         self._jcache: tuple | None = None
+        self._last_jac: tuple | None = None  # (theta, J, f0) of jac(with_f0=True)
         self._mask = np.zeros((self.N, self.m))
         self._heading = np.zeros((self.N, self.m))
         for i, tr in enumerate(trials):
@@ -350,9 +351,13 @@ class Problem:
             if qcol.ndim == 1:
                 B = np.column_stack([qcol, B])  # the r0 response: the same row for every trial
             else:
-                q2 = qcol * mask
-        z = (self._heading - f) * mask
-        rhs = [z] if gcol is None else [z, (np.broadcast_to(gcol, f.shape) if gcol.ndim == 1 else gcol) * mask]
+                q2 = qcol if self._equal_sizes else qcol * mask
+        full = self._equal_sizes  # every trial on the whole grid: the masks are all ones (x * 1.0 == x)
+        z = self._heading - f if full else (self._heading - f) * mask
+        rhs = [z]
+        if gcol is not None:
+            g = np.broadcast_to(gcol, f.shape) if gcol.ndim == 1 else gcol
+            rhs.append(g if full else g * mask)
         G = self._gram(B)
         R = np.stack([r @ B for r in rhs], axis=-1)  # (N, p, 1 or 2)
         if q2 is not None:
@@ -369,21 +374,33 @@ class Problem:
         E = []
         for c, r in enumerate(rhs):
             Cc = C[:, :, c]
-            if q2 is None:
-                E.append(r - (Cc @ B.T) * mask)
-            else:
-                E.append(r - (Cc[:, 1:] @ B.T) * mask - Cc[:, :1] * q2)
+            fitted = Cc @ B.T if q2 is None else Cc[:, 1:] @ B.T
+            if not full:
+                fitted *= mask
+            if q2 is not None:
+                fitted += Cc[:, :1] * q2
+            E.append(r - fitted)
         zc, Cz = E[0], C[:, :, 0]
         dr = 0.0
         if gcol is not None:
             gc, Cg = E[1], C[:, :, 1]
             den = float(np.einsum("ij,ij->", gc, gc))
-            # with a per-trial drift and a free r0 the delta_r column -K (t - T (1 - e^(-t/T)))
-            # lies in the span of the trial's own columns (docs/model_gaps.md, the twins):
-            # what is left of it after their projection is round-off, delta_r is not
-            # identified and is left at 0 (a ratio of round-offs gave drifts of 1e9 deg/min)
             g_all = float(np.einsum("ij,ij->", rhs[1], rhs[1]))
-            dr = float(np.einsum("ij,ij->", gc, zc)) / den if den > DR_SPAN_REL * g_all else 0.0
+            if den > DR_SPAN_REL * g_all:
+                dr = float(np.einsum("ij,ij->", gc, zc)) / den
+            elif "heading_drift" in self.spec.effects:
+                # with a per-trial drift and a free r0 the delta_r column -K (t - T (1 - e^(-t/T)))
+                # lies in the span of each trial's own columns (docs/model_gaps.md, the twins):
+                # what is left of it after their projection is round-off (its ratio gave
+                # drifts of -8e8 deg/min). Every delta_r fits alike; the one taken gives the
+                # smallest drifts: delta_r carries the ramp common to the trials, the drifts
+                # what differs between them.
+                j = 0 if qcol is None else 1  # column of the drift after the offset
+                cg = Cg[:, j + 1]
+                den_d = float(cg @ cg)
+                dr = float(Cz[:, j + 1] @ cg) / den_d if den_d > 0 else 0.0
+            else:
+                dr = 0.0
             zc = zc - dr * gc
             Cz = Cz - dr * Cg
         return zc, Cz, dr, B, q2
@@ -428,6 +445,10 @@ class Problem:
         if self.jac_bounds is not None and self.spec.core != "lti":
             groups, steps, copies = self._fd_copies(theta, *self.jac_bounds)
             if self.spec.core != "cubic" or self._n_sub_of([theta]) == self._n_sub_of(copies):
+                last, self._last_jac = self._last_jac, None
+                if last is not None and np.array_equal(last[0], theta):  # fit_model's check at th0
+                    self._jcache = (theta.copy(), last[1])
+                    return last[2].copy()
                 J, f0 = self._fd_jac(theta, groups, steps, copies, self.simulate(copies))
                 self._jcache = (theta.copy(), J)
                 return f0
@@ -466,7 +487,10 @@ class Problem:
             return jc[1]
         groups, steps, copies = self._fd_copies(theta, lo, hi, sc)
         J, f0 = self._fd_jac(theta, groups, steps, copies, self.simulate(copies))
-        return (J, f0) if with_f0 else J
+        if with_f0:  # the same batch as residual(theta) makes with these bounds: kept for it
+            self._last_jac = (theta.copy(), J, f0)
+            return J, f0
+        return J
 
     def _fd_jac(self, theta, groups, steps, copies, sims):
         f0 = self._flat(self._project(theta, sims[0])[0])
