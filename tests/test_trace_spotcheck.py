@@ -232,7 +232,8 @@ def test_map_positions_of_a_10_hz_log_are_one_per_second(tmp_path):
     np.testing.assert_allclose(d["map/position"]["time"], np.arange(30.0), atol=1e-6)
     np.testing.assert_allclose(d["map/position"]["lat_lon"][:, 0], 57.7 + 1e-5 * np.arange(30.0), rtol=0, atol=1e-9)
     (line,) = d["map/track"]["static"]["GeoLineStrings:line_strings"]
-    assert len(line) == t.size - 1
+    # the track through the same per-second positions and the last fix (29.9 s)
+    np.testing.assert_allclose(np.asarray(line)[:, 0], 57.7 + 1e-5 * np.r_[np.arange(30.0), 29.9], rtol=0, atol=1e-9)
 
 
 def test_no_map_without_lat_lon(fleet, tmp_path):

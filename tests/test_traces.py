@@ -115,29 +115,79 @@ def test_viewer_command_opens_trace_with_the_blueprint(tmp_path):
     assert cmd[-2:] == [str(tmp_path / "a.rrd"), str(tmp_path / "seatrial.rbl")]
 
 
+def _first_of_each_second(t):
+    """By hand: the first sample of each 1 s window from t[0], and the last sample."""
+    keep = np.r_[True, np.floor(t[1:] - t[0]) > np.floor(t[:-1] - t[0])]
+    keep[-1] = True
+    return np.flatnonzero(keep)
+
+
 def test_series_equal_frame(written, trial):
     d, f = written.data, trial.frame
     n = len(f)
-    for entity, col in (("heading/measured", "heading_deg"), ("rudder/measured", "rudder_deg"),
-                        ("yaw_rate/measured", "yaw_rate_deg_s")):
+    for entity, col in (("heading/measured", "heading_deg"), ("rudder/measured", "rudder_deg")):
         e = d[entity]
-        assert e["time"].size == e["values"].size == n
+        assert e["time"].size == e["values"].size == n  # every logged sample
         # time is stored in integer nanoseconds: equal to 1 ns
         np.testing.assert_allclose(e["time"], f["t"], rtol=0, atol=1e-9)
         np.testing.assert_allclose(e["values"], f[col], rtol=0, atol=1e-12)  # float64 round trip
     utc = d["heading/measured"]["utc"]
     np.testing.assert_array_equal(utc, f["timestamp"].dt.tz_convert(None).to_numpy("datetime64[ns]"))
+    # the yaw rate is a curve: the frame's own samples, at most one per second (the 2 Hz log: half)
+    k = _first_of_each_second(f["t"].to_numpy())
+    assert k.size < 0.6 * n
+    e = d["yaw_rate/measured"]
+    np.testing.assert_allclose(e["time"], f["t"].to_numpy()[k], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(e["values"], f["yaw_rate_deg_s"].to_numpy()[k], rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(e["utc"], utc[k])
 
 
 def test_simulations_and_residuals(written, trial):
+    # models and residuals on the frame's instants, at most one per second (traces.CURVE_HZ =
+    # the gap fit's 1 s grid): the values given, not resampled
+    t = trial.frame["t"].to_numpy()
+    k = _first_of_each_second(t)
     measured = trial.frame["heading_deg"].to_numpy()
     for model, sim in trial.simulations.items():
-        np.testing.assert_allclose(written.data[f"heading/{model}"]["values"], sim, rtol=0, atol=1e-12)
+        h = written.data[f"heading/{model}"]
+        np.testing.assert_allclose(h["time"], t[k], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(h["values"], sim[k], rtol=0, atol=1e-12)
         res = written.data[f"residual/{model}"]
-        assert res["values"].size == measured.size
-        np.testing.assert_allclose(res["values"], measured - sim, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(res["values"], measured[k] - sim[k], rtol=0, atol=1e-12)
     names = written.data["heading/exact_match"]["static"]["SeriesLines:names"]
     assert names == ["exact_match"]
+    # the properties document's residual RMS is still over every logged sample
+    (doc,) = written.data["properties"]["text"]
+    rms = np.sqrt(np.mean((measured - trial.simulations["output_error"]) ** 2))
+    assert f"| output_error | {rms:.6g} |" in doc
+
+
+def test_a_15_min_10_hz_trace_is_several_times_smaller(tmp_path):
+    # a fleet trial's size (issue #14): 9001 samples, five models; the curves (models, residuals,
+    # yaw rate, speed, heading deviation, track) at 1 Hz, heading and rudder at every sample.
+    # Reference: the same content at every sample, 14 full-rate series (the layout before).
+    n = 9001
+    t = np.arange(n) * 0.1
+    rng = np.random.default_rng(3)
+    frame = pd.DataFrame({"t": t, "timestamp": pd.Timestamp("2026-01-05T08:00:00Z") + pd.to_timedelta(t, unit="s"),
+                          "heading_deg": 10 * np.sin(t / 60) + rng.normal(0, 0.05, n),
+                          "rudder_deg": 10 * np.sign(np.sin(t / 60)), "yaw_rate_deg_s": np.cos(t / 60) / 6,
+                          "speed_mps": 7.0 + rng.normal(0, 0.02, n),
+                          "lat_deg": 57.7 + 1e-5 * t, "lon_deg": 11.9 + 1e-5 * t})
+    sims = {m: 10 * np.sin(t / 60) + i * 0.1 for i, m in
+            enumerate(("exact_match", "journee_quick", "output_error", "gap_base", "gap_extended"))}
+    det = SimpleNamespace(kind="zigzag", rudder_nominal_deg=10.0, trigger_nominal_deg=10.0, first_side=1,
+                          psi0_deg=0.0, periods=[], warnings=[])
+    vessel = Vessel(id="v", name="V", hull_form="cargo", lpp_m=120.0, beam_m=20.0, draught_m=7.0,
+                    block_coefficient=0.72, speed_kn=14.0, rudder_area_m2=18.0)
+    path = traces.write_trace(tmp_path / "big.rrd", vessel=vessel, trial_id="big", frame=frame,
+                              detection=det, simulations=sims)
+    # 14 series of 9001 rows: each row a 16-byte row id, two 8-byte times and a float64
+    full_rate_bytes = 14 * n * (16 + 8 + 8 + 8)
+    assert path.stat().st_size < full_rate_bytes / 3
+    d = traces.read_trace(path)
+    assert d["heading/measured"]["values"].size == n and d["rudder/measured"]["values"].size == n
+    assert d["heading/gap_extended"]["values"].size == 901 and d["zigzag/heading_dev"]["values"].size == 901
 
 
 def test_markers_and_trigger_lines(written, trial):
@@ -268,3 +318,25 @@ def test_memory_does_not_grow_with_traces_written(tmp_path, trial):
     grown = rss_mb() - before
     size = (tmp_path / "0.rrd").stat().st_size / 1e6
     assert grown < 0.5 * 30 * size, f"RSS grew {grown:.0f} MB over 30 traces of {size:.1f} MB"
+
+
+def test_large_gap_flag_is_the_final_models_not_the_base_models():
+    # forward model: an archive-like vessel with a neutral rudder angle of 0.3 deg (sample_trials'
+    # cargo-a, seatrial.sim.gap_cases.archive_vessel). Its base model leaves 6-8 deg (step 0 rows),
+    # the named delta_r about 0.1 deg: no trial has a large gap. The step-0 rows used to flag every
+    # fitted trial (80 of 200 trials of the 10-vessel synthetic fleet, 27 traced for that alone).
+    from seatrial.gaps import vessel_gaps
+    from seatrial.run.worker import _gap_large
+    from seatrial.sim.gap_cases import ARCHIVE_SHIPS, archive_vessel
+
+    K, T, U = ARCHIVE_SHIPS["cargo-a"]
+    rep = vessel_gaps(*archive_vessel(K, T, 0.3, 1, speed_mps=U))
+    assert rep.effects == ("neutral_rudder",)
+    tids = {r["trial_id"] for r in rep.rows if r["trial_id"]}
+    base = {r["trial_id"]: r["gap_after_deg"] for r in rep.rows if r["trial_id"] and r["step"] == 0}
+    final = {r["trial_id"]: r["gap_after_deg"] for r in rep.rows if r["trial_id"] and r["step"] == 1}
+    assert min(base.values()) > 1.0 and max(final.values()) < 1.0
+    assert not any(_gap_large(rep, tid) for tid in tids)
+    tid = next(iter(tids))
+    assert _gap_large(rep, tid, threshold_deg=0.5 * final[tid])  # the final row decides
+    assert not _gap_large(rep, "no-such-trial")

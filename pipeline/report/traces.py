@@ -11,11 +11,14 @@ and a markdown document of trial/vessel properties and K/T estimates.
 ``open_viewer`` spawns the viewer.
 
 Entity paths (all on the timeline ``time`` = the frame's ``t`` [s]; series that
-come from the frame also on ``utc`` when ``timestamp`` is complete):
+come from the frame also on ``utc`` when ``timestamp`` is complete). Only the measured
+heading and rudder have a row per frame sample; the curves (models, residuals, yaw rate,
+speed, heading deviation, the track) have the frame's first sample of each second and its
+last (``CURVE_HZ``, ``curve_rows``): a 15-min 10 Hz trace is 0.9 MB instead of 3.7 MB.
 
 =========================  ===============================================
 ``heading/measured``       heading_deg [deg], one row per frame sample
-``heading/<model>``        simulated heading [deg] of each simulation
+``heading/<model>``        simulated heading [deg] of each simulation (at most 1 Hz)
 ``heading/trigger_plus``   psi0 + trigger [deg] (2 rows: first, last t)
 ``heading/trigger_minus``  psi0 - trigger [deg]
 ``heading/overshoot``      markers at each heading extreme (t_max_s or detect's t_extreme_s)
@@ -81,8 +84,14 @@ _GAP_COLORS = {"gap_base": (186, 104, 200), "gap_extended": (239, 83, 80)}
 _FALLBACK_COLORS = ((0, 188, 212), (255, 235, 59), (141, 110, 99), (158, 158, 158), (233, 30, 99))
 _TRIGGER_COLOR = (120, 120, 120)
 _DEVIATION_COLOR = (66, 135, 245)
-#: at most this many map positions per second (the full track is the static line string)
+#: at most this many map positions per second (the track's line string has the same points)
 MAP_POSITIONS_HZ = 1.0
+#: at most this many rows per second of the series a spot-check reads as curves (the models and
+#: their residuals, yaw rate, speed, the zigzag's heading deviation): the model-gap fit's own grid
+#: (seatrial.gaps.FIT_DT_S = 1 s). heading/measured and rudder/measured keep every logged sample.
+#: A 15-min 10 Hz trace with five models: 3.7 MB -> 1.2 MB (every row carries a 16-byte row id
+#: and two 8-byte times besides its float64: rerun 0.41 Scalars are float64, no float32).
+CURVE_HZ = 1.0
 _LEVELS = {"critical": "CRITICAL", "error": "ERROR", "warn": "WARN", "warning": "WARN",
            "info": "INFO", "debug": "DEBUG", "trace": "TRACE"}
 
@@ -306,22 +315,33 @@ def _model_color(name: str, i: int):
     return colors.get(name, _FALLBACK_COLORS[i % len(_FALLBACK_COLORS)])
 
 
+def curve_rows(t: np.ndarray, hz: float = CURVE_HZ) -> np.ndarray:
+    """Indices of the rows logged for a curve series: the first sample of each 1/hz [s] window
+    from t[0] and the last sample (every sample of a log at or below hz)."""
+    if t.size == 0:
+        return np.zeros(0, dtype=int)
+    _, first = np.unique(np.floor((t - t[0]) * hz), return_index=True)
+    return first if first[-1] == t.size - 1 else np.append(first, t.size - 1)
+
+
 def _log_frame(rec, rr, frame, t, heading, utc, sims, has_speed):
     _send_series(rec, rr, "heading/measured", t, heading, utc, name="measured",
                  color=_MEASURED_COLOR, width=2.0)
+    k = curve_rows(t)
+    tk, uk = t[k], None if utc is None else utc[k]
     for i, (name, sim) in enumerate(sims.items()):
         color = _model_color(name, i)
-        _send_series(rec, rr, f"heading/{name}", t, sim, utc, name=name, color=color)
-        _send_series(rec, rr, f"residual/{name}", t, heading - sim, utc,
+        _send_series(rec, rr, f"heading/{name}", tk, sim[k], uk, name=name, color=color)
+        _send_series(rec, rr, f"residual/{name}", tk, heading[k] - sim[k], uk,
                      name=f"measured − {name}", color=color)
     if "rudder_deg" in frame:
         _send_series(rec, rr, "rudder/measured", t, _col(frame, "rudder_deg"), utc,
                      name="rudder", color=_MEASURED_COLOR)
     if "yaw_rate_deg_s" in frame:
-        _send_series(rec, rr, "yaw_rate/measured", t, _col(frame, "yaw_rate_deg_s"), utc,
+        _send_series(rec, rr, "yaw_rate/measured", tk, _col(frame, "yaw_rate_deg_s")[k], uk,
                      name="yaw rate", color=_MEASURED_COLOR)
     if has_speed:
-        _send_series(rec, rr, "speed/measured", t, _col(frame, "speed_mps"), utc,
+        _send_series(rec, rr, "speed/measured", tk, _col(frame, "speed_mps")[k], uk,
                      name="speed", color=_MEASURED_COLOR)
 
 
@@ -410,8 +430,9 @@ def _log_zigzag(rec, rr, frame, t, heading, utc, detection, imo):
     if psi0 is None or t.size == 0:
         return
     # the rudder is not logged twice: the layout's zigzag view also shows /rudder/measured
-    _send_series(rec, rr, "zigzag/heading_dev", t, heading - psi0, utc, name="ψ − ψ0 [deg]",
-                 color=_DEVIATION_COLOR, width=2.0)
+    k = curve_rows(t)
+    _send_series(rec, rr, "zigzag/heading_dev", t[k], heading[k] - psi0, None if utc is None else utc[k],
+                 name="ψ − ψ0 [deg]", color=_DEVIATION_COLOR, width=2.0)
     ends = np.array([t[0], t[-1]])
     ends_utc = None if utc is None else utc[[0, -1]]
     levels: dict[str, tuple[float, str, tuple]] = {}
@@ -439,8 +460,11 @@ def _log_map(rec, rr, frame, t, utc):
     if not ok.any():
         return
     lat_lon = np.column_stack([lat[ok], lon[ok]])
-    rec.log("map/track", rr.GeoLineStrings(lat_lon=[lat_lon], radii=rr.Radius.ui_points(2.0),
-                                           colors=[_DEVIATION_COLOR]), static=True)
+    # the track through the first position of each 1/MAP_POSITIONS_HZ s and the last one (a ship
+    # covers some metres per second: finer points draw the same line on a map)
+    rec.log("map/track", rr.GeoLineStrings(lat_lon=[lat_lon[curve_rows(t[ok], MAP_POSITIONS_HZ)]],
+                                           radii=rr.Radius.ui_points(2.0), colors=[_DEVIATION_COLOR]),
+            static=True)
     rec.log("map/position", rr.GeoPoints.from_fields(radii=rr.Radius.ui_points(6.0),
                                                      colors=[(255, 64, 129)]), static=True)
     # the ship at the time cursor: the first logged position of each 1/MAP_POSITIONS_HZ s

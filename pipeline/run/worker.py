@@ -254,9 +254,12 @@ def process_vessel(job: VesselJob) -> VesselResult:
 
 
 def _gap_large(report, trial_id: str, threshold_deg: float = 1.0) -> bool:
-    """Whether any model-gap row of ``trial_id`` leaves more than ``threshold_deg`` [deg] of
-    heading unexplained after the fit (``gap_after_deg``): such a trial is always traced."""
-    for row in getattr(report, "rows", []):
-        if row.get("trial_id") == trial_id and (row.get("gap_after_deg") or 0) > threshold_deg:
-            return True
-    return False
+    """Whether the final model (the trial's row of the last step) leaves more than
+    ``threshold_deg`` [deg] of heading unexplained (``gap_after_deg``): such a trial is always
+    traced. Not the base model's row (step 0): its gap is what the named effects explain
+    (a neutral rudder angle of 0.3 deg leaves 6-8 deg), it flagged every fitted trial."""
+    rows = [r for r in getattr(report, "rows", []) if r.get("trial_id") == trial_id]
+    if not rows:
+        return False
+    last = max(rows, key=lambda r: r.get("step") or 0)
+    return (last.get("gap_after_deg") or 0) > threshold_deg
