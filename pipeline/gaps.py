@@ -105,14 +105,19 @@ def _half_cycles(rudder: np.ndarray, amp: float) -> tuple[np.ndarray, np.ndarray
     np.maximum.accumulate(idx, out=idx)
     filled = side[idx]  # last non-zero side carried forward (0 before the first)
     change = np.nonzero((filled[1:] != filled[:-1]) & (filled[1:] != 0))[0] + 1
-    starts = []
-    for k in change:
-        j = k
-        while j > 0 and (rudder[j - 1] - rudder[j]) * filled[k] < 0 and abs(rudder[j - 1]) < 1.5 * amp:
-            j -= 1
-        starts.append(j)
+    # from each change back to where the rudder started moving to the new side s: the last
+    # j <= k where the ramp does not continue, i.e. not ((rudder[j-1] - rudder[j]) s < 0 and
+    # |rudder[j-1]| < 1.5 amp) (or j = 0), for all changes at once
+    starts = np.zeros(change.size, dtype=int)
+    back = np.zeros(rudder.size, dtype=bool)
+    for s in (1, -1):
+        back[1:] = ((rudder[:-1] - rudder[1:]) * s < 0) & (np.abs(rudder[:-1]) < 1.5 * amp)
+        stop = np.where(back, 0, np.arange(rudder.size))
+        np.maximum.accumulate(stop, out=stop)
+        sel = filled[change] == s
+        starts[sel] = stop[change[sel]]
     hc_side = filled[change] if change.size else np.zeros(0, dtype=int)
-    return np.asarray(starts, dtype=int), hc_side
+    return starts, hc_side
 
 
 def _speed_on_cells(tr_raw, s_raw, t_nodes) -> tuple[np.ndarray | None, bool]:

@@ -1,0 +1,223 @@
+"""Cell-average simulations on the model-gap fit's uniform grid (seatrial.physics.gap_fit).
+
+The rudder enters as its exact mean over each cell (:func:`cell_average`); the cores are
+exact for cell-constant input: :func:`simulate_cells` (first-order Nomoto, one ``lfilter``
+call), :func:`simulate_cells_second_order` (two first-order branches,
+:func:`second_order_split`) and :func:`etd_cells` (an exponential integrator of Norrbin's
+cubic and of the speed-scaled model, exactly :func:`simulate_cells` when they vanish).
+Pure and vectorised over leading batch axes; angles [deg], times [s]. Re-exported by
+:mod:`seatrial.physics.effects` (docs/model_gaps.md "Method").
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.signal import lfilter
+
+
+def second_order_split(K: float, T1: float, T2: float, T3: float) -> tuple[float, float, float, float]:
+    """Partial fractions of ``K (1 + s T3) / ((1 + s T1)(1 + s T2))``.
+
+    Returns (K1, Ta, K2, Tb) with the response = K1/(1 + s Ta) + K2/(1 + s Tb),
+    K1 = K (T1 - T3)/(T1 - T2), K2 = K (T3 - T2)/(T1 - T2); K1 + K2 = K.
+    Equal time constants are separated by 1e-4 relative (the limit is smooth).
+    """
+    if abs(T1 - T2) < 1e-4 * max(T1, T2):
+        T2 = T1 * (1.0 - 1e-4)
+    return K * (T1 - T3) / (T1 - T2), T1, K * (T3 - T2) / (T1 - T2), T2
+
+
+def cumulative_integral(t_raw: np.ndarray, x_raw: np.ndarray) -> np.ndarray:
+    """Trapezoid integral of x from t_raw[0] to each sample [unit of x times s]; x linear between
+    samples. The part of :func:`cell_average` that does not depend on the delay (``cum``)."""
+    t_raw = np.asarray(t_raw, dtype=float)
+    x_raw = np.asarray(x_raw, dtype=float)
+    return np.concatenate([[0.0], np.cumsum(0.5 * (x_raw[1:] + x_raw[:-1]) * np.diff(t_raw))])
+
+
+def cell_average(t_nodes: np.ndarray, t_raw: np.ndarray, x_raw: np.ndarray,
+                 tau_s: float = 0.0, cum: np.ndarray | None = None) -> np.ndarray:
+    """Mean of ``x(t - tau)`` over each cell ``[t_nodes[k], t_nodes[k+1]]``.
+
+    ``cum``: :func:`cumulative_integral` of (t_raw, x_raw) when the caller has it (a fit over
+    many delays computes it once).
+
+    x is taken linear between its (not necessarily uniform) samples ``t_raw`` and
+    held at ``x_raw[0]`` before the first one; the means are exact for that signal
+    (cumulative trapezoid, evaluated at the cell edges). t [s], tau_s [s] >= 0.
+    Returns an array of ``t_nodes.size - 1`` cell means (unit of x).
+
+    Notes
+    -----
+    On a grid coarser than the log, point samples of the rudder joined linearly
+    cut the corners of every rudder ramp; the heading integrates that error into a
+    random walk of steps ``K * area`` (0.03-0.1 deg per reversal at 1-3 s), which
+    a per-trial heading drift then "explains". Cell means keep the rudder
+    integral exact, so the heading error is only a transient of the yaw rate.
+    """
+    t_raw = np.asarray(t_raw, dtype=float)
+    x_raw = np.asarray(x_raw, dtype=float)
+    c = cumulative_integral(t_raw, x_raw) if cum is None else cum
+    q = np.asarray(t_nodes, dtype=float) - tau_s
+    cq = np.interp(q, t_raw, c)
+    before = q < t_raw[0]
+    cq[before] = x_raw[0] * (q[before] - t_raw[0])
+    after = q > t_raw[-1]
+    cq[after] = c[-1] + x_raw[-1] * (q[after] - t_raw[-1])
+    return np.diff(cq) / np.diff(t_nodes)
+
+
+def simulate_cells(h: float, ubar: np.ndarray, K: float, T: float,
+                   r0_deg_s: np.ndarray | float = 0.0,
+                   cum_u: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """First-order Nomoto ``T r' + r = K u`` for an input constant over each cell.
+
+    Exact (zero-order hold of the cell means): ``a = exp(-h/T)``,
+    ``r[k+1] = a r[k] + K (1 - a) u[k]``, ``psi[k+1] = psi[k] + K h u[k] - T (r[k+1] - r[k])``.
+    h [s]; ubar (..., n-1) cell means [deg]; K [1/s]; T [s]; r0_deg_s broadcastable
+    to ubar.shape[:-1] [deg/s]. Returns psi (..., n) from 0 [deg] and r (..., n) [deg/s].
+    Vectorised over leading (batch) axes: one lfilter call. ``cum_u``: ``np.cumsum(ubar, axis=-1)``
+    when the caller has it (a fit simulates the same input with many K, T).
+    """
+    u = np.asarray(ubar, dtype=float)
+    a = math.exp(-h / T)
+    r0 = np.broadcast_to(np.asarray(r0_deg_s, dtype=float), u.shape[:-1])
+    # y[k] = r[k+1]: y[k] = a y[k-1] + K (1 - a) u[k], y[-1] = r0
+    rr, _ = lfilter([K * (-math.expm1(-h / T))], [1.0, -a], u, axis=-1, zi=(a * r0)[..., None])
+    r = np.concatenate([r0[..., None], rr], axis=-1)
+    psi = np.zeros(r.shape)
+    psi[..., 1:] = K * h * (np.cumsum(u, axis=-1) if cum_u is None else cum_u)
+    psi -= T * (r - r0[..., None])
+    return psi, r
+
+
+def simulate_cells_second_order(h, ubar, K, T1, T2, T3, r0_deg_s=0.0, cum_u=None):
+    """Nomoto's second-order model for cell-constant input: two exact first-order
+    branches (:func:`second_order_split`), the initial yaw rate on the T1 branch.
+    Returns (psi from 0 [deg], r [deg/s]), shapes as :func:`simulate_cells`."""
+    K1, Ta, K2, Tb = second_order_split(K, T1, T2, T3)
+    if cum_u is None:
+        cum_u = np.cumsum(np.asarray(ubar, dtype=float), axis=-1)
+    pa, ra = simulate_cells(h, ubar, K1, Ta, r0_deg_s, cum_u)
+    pb, rb = simulate_cells(h, ubar, K2, Tb, 0.0, cum_u)
+    return pa + pb, ra + rb
+
+
+def etd_cells(h: float, ubar: np.ndarray, K: np.ndarray, T: np.ndarray, alpha: np.ndarray,
+              r0_deg_s: np.ndarray, gain: np.ndarray | None = None,
+              n_sub: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """Batched exponential integrator of Norrbin's ``T r' + r + alpha r^3 = K u``
+    with cell-constant input u and optional cell-constant speed factor.
+
+    ubar (B, n-1) cell means [deg]; K [1/s], T [s], alpha [s^2/deg^2], r0 [deg/s]
+    of shape (B,); ``gain`` (B, n-1) optional speed factor q per cell (already
+    raised to the exponent by the caller): the model uses ``K q`` and ``T / q``.
+    Returns psi (B, n) from 0 [deg], r (B, n) [deg/s].
+
+    Notes
+    -----
+    Norrbin (1963); Fossen (2011) §7.2. The linear part is integrated exactly
+    (``a = exp(-h/T)``, the zero-order hold of :func:`simulate_cells`), the cubic
+    by the second-order exponential Runge-Kutta scheme ETDRK2 of Cox & Matthews
+    (2002, J. Comput. Phys. 176, eq. 22) (K, T, alpha all negative give the course-unstable
+    ``|T| r' - r + |alpha| r^3 = |K| u``: the formulas hold unchanged, ``a = exp(h/|T|)``)::
+
+        a_k   = a r_k + (1 - a) (K u - alpha r_k^3)
+        r_k+1 = a_k - alpha (a_k^3 - r_k^3) (T/h) (a - 1 + h/T)
+
+    and ``psi_k+1 - psi_k = K u h - T (r_k+1 - r_k) - alpha h (r_k^3 + r_k+1^3)/2``
+    (the integral of the ODE). With alpha = 0 and no gain it is exactly
+    :func:`simulate_cells`; with a gain it is exact per cell for the
+    linear time-varying model. ``n_sub`` sub-steps per cell bound the cubic's
+    stiffness (``3 alpha r^2 h / T`` small). About half the array operations of
+    a classical RK4 step: the loop over cells is the cost of the Norrbin fit.
+    """
+    u = np.asarray(ubar, dtype=float)
+    B, m = u.shape
+    K = np.broadcast_to(np.asarray(K, dtype=float), (B,))
+    T = np.broadcast_to(np.asarray(T, dtype=float), (B,))
+    al = np.broadcast_to(np.asarray(alpha, dtype=float), (B,))
+    hs = h / n_sub
+    if gain is None:
+        c = (K[:, None] * u).T  # (m, B)
+        Tk = np.broadcast_to(T, (m, B))
+    else:
+        g = np.asarray(gain, dtype=float)
+        c = (K[:, None] * g * u).T
+        Tk = (T[:, None] / g).T
+    a = np.exp(-hs / Tk)
+    one_a = -np.expm1(-hs / Tk)
+    alw = al[None, :] * (Tk / hs) * (hs / Tk - one_a)  # alpha (T/h)(a - 1 + h/T)
+    alw = np.broadcast_to(alw, (m, B))
+    cmix = np.ascontiguousarray(one_a * c)
+    amix = np.ascontiguousarray(np.broadcast_to(one_a * al[None, :], (m, B)))
+    a = np.ascontiguousarray(np.broadcast_to(a, (m, B)))
+    ch = np.ascontiguousarray(c * hs)
+    Tk = np.ascontiguousarray(Tk)
+    hal = 0.5 * hs * al
+    # Only the yaw rate is stepped in the loop; the heading follows from the integral of the
+    # ODE per cell, sum_sub (K u hs - T (r_j+1 - r_j) - alpha hs (r_j^3 + r_j+1^3)/2), whose
+    # middle term telescopes: the loop keeps the cell's sum of r_j^3 + r_j+1^3 (cubic only).
+    r = np.empty((m + 1, B))
+    rk = np.array(np.broadcast_to(np.asarray(r0_deg_s, dtype=float), (B,)), dtype=float)
+    r[0] = rk
+    cubic = bool(np.any(al != 0.0))
+    if cubic:
+        r3 = rk * rk * rk
+        x = np.empty(B)
+        x3 = np.empty(B)
+        rn3 = np.empty(B)
+        tmp = np.empty(B)
+        if n_sub == 1:
+            # one step per cell: the cell's r_k^3 + r_k+1^3 follows from r after the loop
+            # (the same products in the same order: bit-identical to summing in the loop)
+            for k in range(m):
+                np.multiply(a[k], rk, out=x)
+                x += cmix[k]
+                np.multiply(amix[k], r3, out=tmp)
+                x -= tmp
+                np.multiply(x, x, out=x3)
+                x3 *= x
+                x3 -= r3
+                x3 *= alw[k]
+                rk = x - x3
+                r[k + 1] = rk
+                np.multiply(rk, rk, out=r3)
+                r3 *= rk
+            r3_all = r * r
+            r3_all *= r
+            S = r3_all[:-1] + r3_all[1:]
+        else:
+            S = np.zeros((m, B))
+            for k in range(m):
+                ak_, cm, am, aw, sk = a[k], cmix[k], amix[k], alw[k], S[k]
+                for _ in range(n_sub):
+                    np.multiply(ak_, rk, out=x)
+                    x += cm
+                    np.multiply(am, r3, out=tmp)
+                    x -= tmp
+                    np.multiply(x, x, out=x3)
+                    x3 *= x
+                    x3 -= r3
+                    x3 *= aw
+                    rk = x - x3
+                    np.multiply(rk, rk, out=rn3)
+                    rn3 *= rk
+                    sk += r3
+                    sk += rn3
+                    r3, rn3 = rn3, r3
+                r[k + 1] = rk
+        d = n_sub * ch - Tk * (r[1:] - r[:-1]) - hal * S
+    else:
+        for k in range(m):
+            ak_, cm = a[k], cmix[k]
+            for _ in range(n_sub):
+                rk = ak_ * rk + cm
+            r[k + 1] = rk
+        d = n_sub * ch - Tk * (r[1:] - r[:-1])
+    psi = np.empty((m + 1, B))
+    psi[0] = 0.0
+    np.cumsum(d, axis=0, out=psi[1:])
+    return psi.T.copy(), r.T.copy()
