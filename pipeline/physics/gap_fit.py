@@ -28,6 +28,7 @@ MIN_RSS_REDUCTION = 0.05  # below this a "significant" step is fitting quantisat
 MAX_SUBSTEPS = 16  # integrator sub-steps per fit cell (bounds the cost of a very stiff cubic)
 COARSE_MAX_S = 4.0  # largest cell [s] of the coarse grid the integrator cores (Norrbin, speed loss) are fitted on (at most T/15)
 POLISH_NFEV = 3  # evaluations on the common grid after a coarse-grid fit
+LIN_CACHE = 4  # last residuals of the linear core kept for its finite-difference K copies (fd_map)
 # Bounds of the search (docs/model_gaps.md "Bounds"): nondimensional, K' = K L/U, T' = T U/L,
 # alpha r_max^2 (cubic over linear damping at the largest measured yaw rate).
 K_PRIME_BOUNDS = (0.01, 100.0)
@@ -193,6 +194,8 @@ class Problem:
         self.jac_bounds: tuple | None = None  # (lo, hi, sc): residual() also computes the Jacobian
         self._jcache: tuple | None = None
         self._last_jac: tuple | None = None  # (theta, J, f0) of jac(with_f0=True)
+        self._lin_cache: list = []  # linear core: (theta, residual, projected forced heading), fd_map
+        self._iK = self.tnames.index("K") if spec.core == "lti" else None
         self._mask = np.zeros((self.N, self.m))
         self._heading = np.zeros((self.N, self.m))
         for i, tr in enumerate(trials):
@@ -334,7 +337,7 @@ class Problem:
             G[idx] = Bn.T @ Bn
         return G
 
-    def _project(self, theta: np.ndarray, sim):
+    def _project(self, theta: np.ndarray, sim, extra: np.ndarray | None = None):
         """The variable projection for one theta (see :meth:`solve`): returns the projected
         residual (N, m) (zero beyond each trial's end), the per-trial coefficients (N, p), the
         shared delta_r, the basis (m, p) and the per-trial r0 column (N, m) or None.
@@ -358,6 +361,8 @@ class Problem:
         if gcol is not None:
             g = np.broadcast_to(gcol, f.shape) if gcol.ndim == 1 else gcol
             rhs.append(g if full else g * mask)
+        if extra is not None:  # projected like z (the linear core's forced heading: see fd_map)
+            rhs.append(extra if full else extra * mask)
         G = self._gram(B)
         R = np.stack([r @ B for r in rhs], axis=-1)  # (N, p, 1 or 2)
         if q2 is not None:
@@ -381,11 +386,13 @@ class Problem:
                 fitted += Cc[:, :1] * q2
             E.append(r - fitted)
         zc, Cz = E[0], C[:, :, 0]
+        ec, Ce = (E[-1], C[:, :, -1]) if extra is not None else (None, None)
         dr = 0.0
         if gcol is not None:
             gc, Cg = E[1], C[:, :, 1]
             den = float(np.einsum("ij,ij->", gc, gc))
             g_all = float(np.einsum("ij,ij->", rhs[1], rhs[1]))
+            drift_j = None
             if den > DR_SPAN_REL * g_all:
                 dr = float(np.einsum("ij,ij->", gc, zc)) / den
             elif "heading_drift" in self.spec.effects:
@@ -395,14 +402,24 @@ class Problem:
                 # drifts of -8e8 deg/min). Every delta_r fits alike; the one taken gives the
                 # smallest drifts: delta_r carries the ramp common to the trials, the drifts
                 # what differs between them.
-                j = 0 if qcol is None else 1  # column of the drift after the offset
-                cg = Cg[:, j + 1]
+                drift_j = (0 if qcol is None else 1) + 1  # column of the drift after the offset
+                cg = Cg[:, drift_j]
                 den_d = float(cg @ cg)
-                dr = float(Cz[:, j + 1] @ cg) / den_d if den_d > 0 else 0.0
+                dr = float(Cz[:, drift_j] @ cg) / den_d if den_d > 0 else 0.0
             else:
                 dr = 0.0
             zc = zc - dr * gc
             Cz = Cz - dr * Cg
+            if ec is not None:  # the same linear map as for z
+                if den > DR_SPAN_REL * g_all:
+                    de = float(np.einsum("ij,ij->", gc, ec)) / den
+                elif drift_j is not None:
+                    de = float(Ce[:, drift_j] @ Cg[:, drift_j]) / den_d if den_d > 0 else 0.0
+                else:
+                    de = 0.0
+                ec = ec - de * gc
+        if extra is not None:
+            return zc, Cz, dr, B, q2, ec
         return zc, Cz, dr, B, q2
 
     def _design(self, B: np.ndarray, q2: np.ndarray | None) -> list[np.ndarray]:
@@ -452,7 +469,37 @@ class Problem:
                 J, f0 = self._fd_jac(theta, groups, steps, copies, self.simulate(copies))
                 self._jcache = (theta.copy(), J)
                 return f0
-        return self._flat(self._project(theta, self.simulate([theta])[0])[0])
+        sim = self.simulate([theta])[0]
+        if self.spec.core != "lti":
+            return self._flat(self._project(theta, sim)[0])
+        zc, *_, pf = self._project(theta, sim, extra=sim[0])
+        res = self._flat(zc)
+        self._lin_cache = [c for c in self._lin_cache[-(LIN_CACHE - 1):] if not np.array_equal(c[0], theta)]
+        self._lin_cache.append((theta.copy(), res, self._flat(pf)))
+        return res
+
+    def fd_map(self, fun, thetas):
+        """The ``workers`` map of least_squares' forward differences (linear core): the copy
+        that moves only K is not simulated. The linear core's forced heading f and its delta_r
+        column are proportional to K, its r0 column does not depend on K, and delta_r's
+        projection does not depend on the scale of its column, so the residual at K + dK is
+        ``res - (dK / K) P f`` with ``P f`` the projected forced heading kept by
+        :meth:`residual` at the point of the Jacobian (equal to re-simulating to round-off).
+        Every other copy is ``fun(theta)``."""
+        out = []
+        for th in thetas:
+            hit = None
+            if self._iK is not None:
+                rest = np.delete(th, self._iK)
+                hit = next((c for c in reversed(self._lin_cache)
+                            if th[self._iK] != c[0][self._iK] and np.array_equal(rest, np.delete(c[0], self._iK))),
+                           None)
+            if hit is None:
+                out.append(fun(th))
+            else:
+                K0 = hit[0][self._iK]
+                out.append(hit[1] - ((th[self._iK] - K0) / K0) * hit[2])
+        return out
 
     def _n_sub_of(self, thetas: list[np.ndarray]) -> int:
         """Sub-steps :meth:`simulate` uses for a batch of copies (cubic core)."""
@@ -640,7 +687,8 @@ def fit_model(spec: Spec, trials: list[Trial], x0: dict, scale: dict, h: float, 
         if spec.core != "lti":
             prob.jac_bounds = (lo, hi, sc)
         sol = least_squares(prob.residual, th0, jac=jac, bounds=(lo, hi), x_scale=sc, method="trf",
-                            max_nfev=nfev_fine, xtol=1e-8, ftol=1e-10)
+                            max_nfev=nfev_fine, xtol=1e-8, ftol=1e-10,
+                            workers=prob.fd_map if spec.core == "lti" else None)
         th = sol.x
         J = sol.jac if isinstance(sol.jac, np.ndarray) else prob.jac(th, lo, hi, sc)
     else:
