@@ -381,3 +381,30 @@ def test_drift_after_neutral_rudder_is_identified_as_the_difference_between_tria
     # deg/min; heading noise 0.05 deg on 2 records of ~250 s
     assert fitted[0] - fitted[1] == pytest.approx(truth[0] - truth[1], abs=0.05)
     assert "e+0" not in rep.narrative.split("Step 2:")[1].split("\n")[0]
+
+
+@pytest.mark.parametrize("effects", [("neutral_rudder", "dead_time"), ("heading_drift", "second_order")])
+def test_linear_core_jacobian_moves_k_without_simulating(effects, monkeypatch):
+    # the linear core is linear in K (forced heading and delta_r column proportional to K, the
+    # r0 column independent of it): least_squares' forward-difference copy of K comes from the
+    # projected forced heading kept with the residual. Reference: scipy's own forward
+    # differences, every copy simulated (a fresh Problem without the workers map).
+    from scipy.optimize._numdiff import approx_derivative
+
+    from seatrial.physics import gap_fit as gf
+
+    prob, prepared = _fit_problem(effects)
+    x0 = {"K": 0.09, "T": 22.0, "tau_s": 0.3, "T2_s": 3.0, "T3_s": 1.0}
+    th = np.array([x0[nm] for nm in prob.tnames])
+    ref = gf.Problem(prob.spec, prepared, 1.0)
+    J_ref = approx_derivative(ref.residual, th, method="2-point", f0=ref.residual(th))
+    f0 = prob.residual(th)
+    calls = []
+    real = prob.simulate
+    monkeypatch.setattr(prob, "simulate", lambda thetas: calls.append(len(thetas)) or real(thetas))
+    J = approx_derivative(prob.residual, th, method="2-point", f0=f0, workers=prob.fd_map)
+    assert len(calls) == th.size - 1  # every copy but K's simulated
+    np.testing.assert_array_equal(J[:, 1:], J_ref[:, 1:])
+    # K: the exact derivative of a linear function against its forward difference (round-off of
+    # a step of 1.5e-8)
+    np.testing.assert_allclose(J[:, 0], J_ref[:, 0], rtol=0, atol=1e-5 * np.abs(J_ref[:, 0]).max())
