@@ -7,7 +7,8 @@ noise, run :func:`seatrial.gaps.vessel_gaps` and report the false-positive rate
 (40 no-effect vessels), the detection rate per magnitude (10 seeds), the median gap
 shrink, the detectability threshold per effect, the pairs of effects of :data:`PAIRS`
 (both named within three steps, 10 seeds each) and the time per vessel (also for
-sample-archive-like vessels of 4, 8 and 20 zigzags of 15 min at 10 Hz).
+sample-archive-like vessels of 4, 8 and 20 zigzags of 15 min at 10 Hz, and for the first
+vessels of the nightly fleet, :func:`time_fleet`).
 
 The synthetic vessels (:func:`synthetic_vessel`, :func:`archive_vessel`) come from
 seatrial.sim.gap_cases, which the tests use too.
@@ -79,6 +80,37 @@ def time_archive(n_trials: int, seeds, rate_hz: float = 10.0, duration_s: float 
         t0 = time.process_time()
         vessel_gaps(v, tr)
         out.append(time.process_time() - t0)
+    return out
+
+
+def time_fleet(n_vessels: int, seed: int = 11) -> list[float]:
+    """CPU time per vessel of the nightly fleet's vessels (issue #14: ``simulate_fleet(root, N, 20,
+    seed, rate_hz=10, duration_s=900, formats=["nmea_tag"])``, its first ``n_vessels``: 17 zigzags
+    each, effects of FLEET_EFFECTS), ingested and detected as a run does; only vessel_gaps timed."""
+    import tempfile
+    from pathlib import Path
+
+    from seatrial import detect
+    from seatrial.gaps import vessel_gaps
+    from seatrial.ingest import ingest_file
+    from seatrial.sim.simulate import simulate_fleet
+    from seatrial.vessel import load_sidecar, load_vessel
+
+    out = []
+    with tempfile.TemporaryDirectory() as tmp:
+        rows = simulate_fleet(tmp, n_vessels, 20, seed, rate_hz=10.0, duration_s=900.0, formats=["nmea_tag"])
+        for vid in sorted({r["vessel_id"] for r in rows}):
+            vessel = load_vessel(Path(tmp) / vid / "vessel.toml")
+            trials = []
+            for r in (r for r in rows if r["vessel_id"] == vid and r["kind"] == "zigzag"):
+                path = Path(tmp) / r["file"]
+                side = path.with_suffix(".toml")
+                meta = load_sidecar(side) if side.exists() else None
+                frame = ingest_file(path, vessel, meta).frame
+                trials.append((r["trial_id"], frame, detect.detect_trial(frame, vessel, meta)))
+            t0 = time.process_time()
+            vessel_gaps(vessel, trials)
+            out.append(time.process_time() - t0)
     return out
 
 
@@ -164,6 +196,12 @@ def main(n_seeds: int | None = None, n_null: int | None = None, quick: bool = Fa
         figs.append(figure(f"gaps.time_per_vessel.{n_tr}_zigzags_15min_10hz.median", float(np.median(ta)), "s",
                            clock="process CPU", n=len(ta), max=float(ta.max()), blas_threads=1,
                            vessels="cargo-a, delta_r 0 / 0.3 (time_archive)"))
+    tf = np.asarray(time_fleet(2 if quick else 5))
+    print(f"time per vessel (fleet vessels, 17 zigzags x 15 min at 10 Hz, CPU, one BLAS thread): "
+          f"median {np.median(tf):.2f} s, max {tf.max():.2f} s", flush=True)
+    figs.append(figure("gaps.time_per_vessel.fleet_17_zigzags_15min_10hz.median", float(np.median(tf)), "s",
+                       clock="process CPU", n=len(tf), max=float(tf.max()), blas_threads=1,
+                       vessels="simulate_fleet(seed 11, nmea_tag) first vessels (time_fleet)"))
     print(f"bench wall time {time.perf_counter() - t_start:.0f} s")
     return figs
 
