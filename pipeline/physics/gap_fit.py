@@ -15,6 +15,7 @@ The stage (trial preparation, selection loop, ``model_gaps`` rows, narrative) is
 
 from __future__ import annotations
 
+import inspect
 import math
 from dataclasses import dataclass, field
 
@@ -23,6 +24,10 @@ from scipy.optimize import least_squares
 from scipy.signal import lfilter
 
 from seatrial.physics import effects as fx
+
+# least_squares' ``workers`` map (scipy >= 1.16; pyproject allows 1.13): without it every
+# forward-difference copy is simulated (the same Jacobian to round-off, see Problem.fd_map)
+_LSQ_WORKERS = "workers" in inspect.signature(least_squares).parameters
 
 MIN_RSS_REDUCTION = 0.05  # below this a "significant" step is fitting quantisation structure (measured)
 MAX_SUBSTEPS = 16  # integrator sub-steps per fit cell (bounds the cost of a very stiff cubic)
@@ -688,7 +693,7 @@ def fit_model(spec: Spec, trials: list[Trial], x0: dict, scale: dict, h: float, 
             prob.jac_bounds = (lo, hi, sc)
         sol = least_squares(prob.residual, th0, jac=jac, bounds=(lo, hi), x_scale=sc, method="trf",
                             max_nfev=nfev_fine, xtol=1e-8, ftol=1e-10,
-                            workers=prob.fd_map if spec.core == "lti" else None)
+                            **({"workers": prob.fd_map} if spec.core == "lti" and _LSQ_WORKERS else {}))
         th = sol.x
         J = sol.jac if isinstance(sol.jac, np.ndarray) else prob.jac(th, lo, hi, sc)
     else:
