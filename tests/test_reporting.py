@@ -32,8 +32,9 @@ def test_pipeline_traces_match_the_normalized_parquet(sample_run):
         methods = {m for t, m in kt if t == trial_id}
         for m in methods:  # every identified model is drawn, with its residual
             assert f"heading/{m}" in tr and f"residual/{m}" in tr
-            np.testing.assert_allclose(tr[f"residual/{m}"]["values"],
-                                       h["values"] - tr[f"heading/{m}"]["values"], atol=1e-9)
+            # models and residuals are curves at 1 Hz (traces.CURVE_HZ) on a subset of the frame's instants
+            hm = np.interp(tr[f"heading/{m}"]["time"], h["time"], h["values"])
+            np.testing.assert_allclose(tr[f"residual/{m}"]["values"], hm - tr[f"heading/{m}"]["values"], atol=1e-9)
         if gaps:
             assert "heading/gap_base" in tr and "heading/gap_extended" in tr
         assert len(tr["rudder/execute"]["values"]) >= 3
