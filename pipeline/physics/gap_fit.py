@@ -15,6 +15,7 @@ The stage (trial preparation, selection loop, ``model_gaps`` rows, narrative) is
 
 from __future__ import annotations
 
+import inspect
 import math
 from dataclasses import dataclass, field
 
@@ -24,16 +25,22 @@ from scipy.signal import lfilter
 
 from seatrial.physics import effects as fx
 
+# least_squares' ``workers`` map (scipy >= 1.16; pyproject allows 1.13): without it every
+# forward-difference copy is simulated (the same Jacobian to round-off, see Problem.fd_map)
+_LSQ_WORKERS = "workers" in inspect.signature(least_squares).parameters
+
 MIN_RSS_REDUCTION = 0.05  # below this a "significant" step is fitting quantisation structure (measured)
 MAX_SUBSTEPS = 16  # integrator sub-steps per fit cell (bounds the cost of a very stiff cubic)
 COARSE_MAX_S = 4.0  # largest cell [s] of the coarse grid the integrator cores (Norrbin, speed loss) are fitted on (at most T/15)
 POLISH_NFEV = 3  # evaluations on the common grid after a coarse-grid fit
+LIN_CACHE = 4  # last residuals of the linear core kept for its finite-difference K copies (fd_map)
 # Bounds of the search (docs/model_gaps.md "Bounds"): nondimensional, K' = K L/U, T' = T U/L,
 # alpha r_max^2 (cubic over linear damping at the largest measured yaw rate).
 K_PRIME_BOUNDS = (0.01, 100.0)
 T_PRIME_BOUNDS = (0.02, 200.0)
 ALPHA_R2_BOUNDS = (-0.3, 50.0)
 AT_BOUND_REL = 1e-3  # a parameter within this fraction of a bound (or of its scale) is "at the bound"
+DR_SPAN_REL = 1e-9  # delta_r column left after the per-trial projection, relative: below it delta_r is in their span
 
 
 # ----------------------------------------------------------------------------- data
@@ -188,9 +195,12 @@ class Problem:
         self._tau_cache: dict[float, np.ndarray] = {}
         self._cum: list[np.ndarray] | None = None
         self._lti_cache: tuple | None = None
-        self._const_cols: np.ndarray | None = None
+        self._const_basis: np.ndarray | None = None
         self.jac_bounds: tuple | None = None  # (lo, hi, sc): residual() also computes the Jacobian
         self._jcache: tuple | None = None
+        self._last_jac: tuple | None = None  # (theta, J, f0) of jac(with_f0=True)
+        self._lin_cache: list = []  # linear core: (theta, residual, projected forced heading), fd_map
+        self._iK = self.tnames.index("K") if spec.core == "lti" else None
         self._mask = np.zeros((self.N, self.m))
         self._heading = np.zeros((self.N, self.m))
         for i, tr in enumerate(trials):
@@ -198,7 +208,9 @@ class Problem:
             self._heading[i, :tr.n] = tr.heading
         # every trial's grid is a prefix of the longest one's (t = k h from 0)
         self._tmax = trials[int(np.argmax(self.sizes))].t
-        self._tgrid = self._tmax * self._mask
+        self._bmask = self._mask.astype(bool)
+        self._equal_sizes = len(set(self.sizes)) == 1
+        self._size_groups = [(n, np.flatnonzero(np.asarray(self.sizes) == n)) for n in sorted(set(self.sizes))]
 
     # --- simulation (batched over copies of theta) ---------------------------------
     def _inputs(self, tau: float) -> np.ndarray:
@@ -307,19 +319,123 @@ class Problem:
         return out
 
     # --- projection ------------------------------------------------------------------
-    def _trial_cols(self, theta: dict) -> np.ndarray:
-        """The per-trial linear columns (offset, drift, wave pair) of every trial at once,
-        (N, m, p), zero beyond each trial's end (the trials share the grid t = k h)."""
-        if self._const_cols is None:
-            cols = [self._mask]
+    def _basis(self, theta: dict) -> np.ndarray:
+        """The linear columns shared by every trial on the common grid t = k h, (m, p): the
+        heading offset, the drift t / 60 (coefficient in deg/min), the wave sine and cosine;
+        not masked (trial i uses its first n_i rows: the grids are prefixes of the longest)."""
+        if self._const_basis is None:
+            cols = [np.ones(self.m)]
             if "heading_drift" in self.spec.effects:
-                cols.append(self._tgrid / 60.0)  # coefficient = drift [deg/min]
-            self._const_cols = np.stack(cols, axis=-1)
+                cols.append(self._tmax / 60.0)  # coefficient = drift [deg/min]
+            self._const_basis = np.column_stack(cols)
         if "wave_yaw" not in self.spec.effects:
-            return self._const_cols
+            return self._const_basis
         w = 2 * np.pi / theta["period_s"]
-        s, c = np.sin(w * self._tmax), np.cos(w * self._tmax)
-        return np.concatenate([self._const_cols, np.stack([s * self._mask, c * self._mask], axis=-1)], axis=-1)
+        return np.column_stack([self._const_basis, np.sin(w * self._tmax), np.cos(w * self._tmax)])
+
+    def _gram(self, B: np.ndarray) -> np.ndarray:
+        """Per trial the Gram matrix of its first n_i rows of B (m, p): (N, p, p), one product
+        per distinct trial length."""
+        G = np.empty((self.N, B.shape[1], B.shape[1]))
+        for n, idx in self._size_groups:
+            Bn = B[:n]
+            G[idx] = Bn.T @ Bn
+        return G
+
+    def _project(self, theta: np.ndarray, sim, extra: np.ndarray | None = None):
+        """The variable projection for one theta (see :meth:`solve`): returns the projected
+        residual (N, m) (zero beyond each trial's end), the per-trial coefficients (N, p), the
+        shared delta_r, the basis (m, p) and the per-trial r0 column (N, m) or None.
+
+        Every linear column but a per-trial r0 response (speed loss) is one row shared by
+        all trials, so the Gram matrices and right-hand sides are products with that basis
+        (the same sums as the per-trial design, without building it)."""
+        p = dict(zip(self.tnames, theta))
+        f, gcol, qcol = sim
+        mask = self._mask
+        B = self._basis(p)
+        q2 = None
+        if qcol is not None:
+            if qcol.ndim == 1:
+                B = np.column_stack([qcol, B])  # the r0 response: the same row for every trial
+            else:
+                q2 = qcol if self._equal_sizes else qcol * mask
+        full = self._equal_sizes  # every trial on the whole grid: the masks are all ones (x * 1.0 == x)
+        z = self._heading - f if full else (self._heading - f) * mask
+        rhs = [z]
+        if gcol is not None:
+            g = np.broadcast_to(gcol, f.shape) if gcol.ndim == 1 else gcol
+            rhs.append(g if full else g * mask)
+        if extra is not None:  # projected like z (the linear core's forced heading: see fd_map)
+            rhs.append(extra if full else extra * mask)
+        G = self._gram(B)
+        R = np.stack([r @ B for r in rhs], axis=-1)  # (N, p, 1 or 2)
+        if q2 is not None:
+            qB = q2 @ B
+            G = np.concatenate([np.concatenate([np.einsum("ij,ij->i", q2, q2)[:, None, None], qB[:, None, :]], axis=2),
+                                np.concatenate([qB[:, :, None], G], axis=2)], axis=1)
+            R = np.concatenate([np.stack([np.einsum("ij,ij->i", q2, r) for r in rhs], axis=-1)[:, None, :], R], axis=1)
+        try:
+            C = np.linalg.solve(G, R)
+        except np.linalg.LinAlgError:
+            A = self._design(B, q2)
+            C = np.stack([np.linalg.lstsq(A[i], np.stack([r[i, :n] for r in rhs], axis=-1), rcond=None)[0]
+                          for i, n in enumerate(self.sizes)])
+        E = []
+        for c, r in enumerate(rhs):
+            Cc = C[:, :, c]
+            fitted = Cc @ B.T if q2 is None else Cc[:, 1:] @ B.T
+            if not full:
+                fitted *= mask
+            if q2 is not None:
+                fitted += Cc[:, :1] * q2
+            E.append(r - fitted)
+        zc, Cz = E[0], C[:, :, 0]
+        ec, Ce = (E[-1], C[:, :, -1]) if extra is not None else (None, None)
+        dr = 0.0
+        if gcol is not None:
+            gc, Cg = E[1], C[:, :, 1]
+            den = float(np.einsum("ij,ij->", gc, gc))
+            g_all = float(np.einsum("ij,ij->", rhs[1], rhs[1]))
+            drift_j = None
+            if den > DR_SPAN_REL * g_all:
+                dr = float(np.einsum("ij,ij->", gc, zc)) / den
+            elif "heading_drift" in self.spec.effects:
+                # with a per-trial drift and a free r0 the delta_r column -K (t - T (1 - e^(-t/T)))
+                # lies in the span of each trial's own columns (docs/model_gaps.md, the twins):
+                # what is left of it after their projection is round-off (its ratio gave
+                # drifts of -8e8 deg/min). Every delta_r fits alike; the one taken gives the
+                # smallest drifts: delta_r carries the ramp common to the trials, the drifts
+                # what differs between them.
+                drift_j = (0 if qcol is None else 1) + 1  # column of the drift after the offset
+                cg = Cg[:, drift_j]
+                den_d = float(cg @ cg)
+                dr = float(Cz[:, drift_j] @ cg) / den_d if den_d > 0 else 0.0
+            else:
+                dr = 0.0
+            zc = zc - dr * gc
+            Cz = Cz - dr * Cg
+            if ec is not None:  # the same linear map as for z
+                if den > DR_SPAN_REL * g_all:
+                    de = float(np.einsum("ij,ij->", gc, ec)) / den
+                elif drift_j is not None:
+                    de = float(Ce[:, drift_j] @ Cg[:, drift_j]) / den_d if den_d > 0 else 0.0
+                else:
+                    de = 0.0
+                ec = ec - de * gc
+        if extra is not None:
+            return zc, Cz, dr, B, q2, ec
+        return zc, Cz, dr, B, q2
+
+    def _design(self, B: np.ndarray, q2: np.ndarray | None) -> list[np.ndarray]:
+        """Per trial its design matrix (n_i, p): [r0 response,] offset[, drift][, sin, cos]."""
+        if q2 is None:
+            return [B[:n] for n in self.sizes]
+        return [np.column_stack([q2[i, :n], B[:n]]) for i, n in enumerate(self.sizes)]
+
+    def _flat(self, zc: np.ndarray) -> np.ndarray:
+        """Trial rows of an (N, m) array, concatenated (each trial's first n_i values)."""
+        return zc.reshape(-1) if self._equal_sizes else zc[self._bmask]
 
     def solve(self, theta: np.ndarray, sim) -> dict:
         """Linear parameters for one theta; residuals and model per trial.
@@ -330,39 +446,14 @@ class Problem:
         (zero-padded beyond each trial's end, which adds nothing to the sums); the
         shared delta_r column last, over all trials.
         """
-        p = dict(zip(self.tnames, theta))
-        f, gcol, qcol = sim
-        mask = self._mask
-        A = self._trial_cols(p)
-        if qcol is not None:
-            q = (np.broadcast_to(qcol, f.shape) if qcol.ndim == 1 else qcol) * mask
-            A = np.concatenate([q[..., None], A], axis=-1)
-        z = (self._heading - f) * mask
-        if gcol is not None:
-            g = (np.broadcast_to(gcol, f.shape) if gcol.ndim == 1 else gcol) * mask
-            R = np.stack([z, g], axis=-1)
-        else:
-            R = z[..., None]
-        At = A.transpose(0, 2, 1)
-        try:
-            C = np.linalg.solve(At @ A, At @ R)
-        except np.linalg.LinAlgError:
-            C = np.stack([np.linalg.lstsq(A[i, :n], R[i, :n], rcond=None)[0]
-                          for i, n in enumerate(self.sizes)])
-        E = R - A @ C  # projected rhs, (N, m, 1 or 2)
-        zc, Cz = E[..., 0], C[..., 0]
-        dr = 0.0
-        if gcol is not None:
-            gc, Cg = E[..., 1], C[..., 1]
-            den = float(np.einsum("ij,ij->", gc, gc))
-            dr = float(np.einsum("ij,ij->", gc, zc)) / den if den > 0 else 0.0
-            zc = zc - dr * gc
-            Cz = Cz - dr * Cg
-        resid, model, coefs, B = [], [], [], []
+        zc, Cz, dr, B, q2 = self._project(theta, sim)
+        gcol = sim[1]
+        resid, model = [], []
         for i, tr in enumerate(self.trials):
             e = zc[i, :tr.n]
-            resid.append(e); model.append(tr.heading - e); coefs.append(Cz[i]); B.append(A[i, :tr.n])
-        return {"resid": resid, "model": model, "coef": coefs, "dr": dr, "B": B, "gcol": gcol}
+            resid.append(e); model.append(tr.heading - e)
+        return {"resid": resid, "model": model, "coef": list(Cz), "dr": dr, "B": self._design(B, q2),
+                "gcol": gcol}
 
     def residual(self, theta: np.ndarray) -> np.ndarray:
         """Residuals at theta (all trials, concatenated). With ``jac_bounds`` set (integrator
@@ -376,10 +467,44 @@ class Problem:
         if self.jac_bounds is not None and self.spec.core != "lti":
             groups, steps, copies = self._fd_copies(theta, *self.jac_bounds)
             if self.spec.core != "cubic" or self._n_sub_of([theta]) == self._n_sub_of(copies):
+                last, self._last_jac = self._last_jac, None
+                if last is not None and np.array_equal(last[0], theta):  # fit_model's check at th0
+                    self._jcache = (theta.copy(), last[1])
+                    return last[2].copy()
                 J, f0 = self._fd_jac(theta, groups, steps, copies, self.simulate(copies))
                 self._jcache = (theta.copy(), J)
                 return f0
-        return np.concatenate(self.solve(theta, self.simulate([theta])[0])["resid"])
+        sim = self.simulate([theta])[0]
+        if self.spec.core != "lti":
+            return self._flat(self._project(theta, sim)[0])
+        zc, *_, pf = self._project(theta, sim, extra=sim[0])
+        res = self._flat(zc)
+        self._lin_cache = [c for c in self._lin_cache[-(LIN_CACHE - 1):] if not np.array_equal(c[0], theta)]
+        self._lin_cache.append((theta.copy(), res, self._flat(pf)))
+        return res
+
+    def fd_map(self, fun, thetas):
+        """The ``workers`` map of least_squares' forward differences (linear core): the copy
+        that moves only K is not simulated. The linear core's forced heading f and its delta_r
+        column are proportional to K, its r0 column does not depend on K, and delta_r's
+        projection does not depend on the scale of its column, so the residual at K + dK is
+        ``res - (dK / K) P f`` with ``P f`` the projected forced heading kept by
+        :meth:`residual` at the point of the Jacobian (equal to re-simulating to round-off).
+        Every other copy is ``fun(theta)``."""
+        out = []
+        for th in thetas:
+            hit = None
+            if self._iK is not None:
+                rest = np.delete(th, self._iK)
+                hit = next((c for c in reversed(self._lin_cache)
+                            if th[self._iK] != c[0][self._iK] and np.array_equal(rest, np.delete(c[0], self._iK))),
+                           None)
+            if hit is None:
+                out.append(fun(th))
+            else:
+                K0 = hit[0][self._iK]
+                out.append(hit[1] - ((th[self._iK] - K0) / K0) * hit[2])
+        return out
 
     def _n_sub_of(self, thetas: list[np.ndarray]) -> int:
         """Sub-steps :meth:`simulate` uses for a batch of copies (cubic core)."""
@@ -414,14 +539,17 @@ class Problem:
             return jc[1]
         groups, steps, copies = self._fd_copies(theta, lo, hi, sc)
         J, f0 = self._fd_jac(theta, groups, steps, copies, self.simulate(copies))
-        return (J, f0) if with_f0 else J
+        if with_f0:  # the same batch as residual(theta) makes with these bounds: kept for it
+            self._last_jac = (theta.copy(), J, f0)
+            return J, f0
+        return J
 
     def _fd_jac(self, theta, groups, steps, copies, sims):
-        f0 = np.concatenate(self.solve(theta, sims[0])["resid"])
+        f0 = self._flat(self._project(theta, sims[0])[0])
         J = np.zeros((f0.size, theta.size))
         offs = np.concatenate([[0], np.cumsum(self.sizes)])
         for grp, st, sim, th in zip(groups, steps, sims[1:], copies[1:]):
-            d = (np.concatenate(self.solve(th, sim)["resid"]) - f0)
+            d = self._flat(self._project(th, sim)[0]) - f0
             if len(grp) == 1:
                 J[:, grp[0]] = d / st[grp[0]]
             else:
@@ -564,7 +692,8 @@ def fit_model(spec: Spec, trials: list[Trial], x0: dict, scale: dict, h: float, 
         if spec.core != "lti":
             prob.jac_bounds = (lo, hi, sc)
         sol = least_squares(prob.residual, th0, jac=jac, bounds=(lo, hi), x_scale=sc, method="trf",
-                            max_nfev=nfev_fine, xtol=1e-8, ftol=1e-10)
+                            max_nfev=nfev_fine, xtol=1e-8, ftol=1e-10,
+                            **({"workers": prob.fd_map} if spec.core == "lti" and _LSQ_WORKERS else {}))
         th = sol.x
         J = sol.jac if isinstance(sol.jac, np.ndarray) else prob.jac(th, lo, hi, sc)
     else:
