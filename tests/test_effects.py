@@ -127,3 +127,19 @@ def test_course_unstable_plant_and_the_negated_exponential_integrator_agree():
     t = np.arange(0, 600, 0.5)
     _, r, _ = plant.run(t, np.full(t.size, 10.0), plant.initial_state(0.0, 0.5))
     assert n1 * r[-1] + n3 * r[-1] ** 3 == pytest.approx(K * 10.0, rel=1e-6)
+
+
+def test_a_runaway_integrator_copy_is_non_finite_without_a_warning():
+    """A course-unstable trial point whose yaw rate runs away (T < 0 with a destabilising cubic) overflows; the
+    user's console must not fill with numpy RuntimeWarnings (seen on `seatrial run` of the MMG
+    KVLCC2 1:45.7 model archive with 5/1 to 35/5 zigzags), and the rows are non-finite."""
+    import warnings
+
+    from seatrial.physics.cells import etd_cells
+
+    ubar = np.full((2, 4000), 10.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        psi, r = etd_cells(1.0, ubar, np.array([-0.5, 0.05]), np.array([-2.0, 20.0]),
+                           np.array([0.01, 0.01]), np.array([1.0, 0.0]))
+    assert not np.isfinite(psi[0, -1]) and np.all(np.isfinite(psi[1]))

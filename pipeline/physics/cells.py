@@ -133,7 +133,16 @@ def etd_cells(h: float, ubar: np.ndarray, K: np.ndarray, T: np.ndarray, alpha: n
     linear time-varying model. ``n_sub`` sub-steps per cell bound the cubic's
     stiffness (``3 alpha r^2 h / T`` small). About half the array operations of
     a classical RK4 step: the loop over cells is the cost of the Norrbin fit.
+
+    A trial point far from the data (a large alpha, or a course-unstable copy whose
+    yaw rate runs away) can overflow: its rows become inf/nan, with no warning printed
+    (the fitter rejects a non-finite residual as it rejects any worse step).
     """
+    with np.errstate(over="ignore", invalid="ignore"):
+        return _etd_cells(h, ubar, K, T, alpha, r0_deg_s, gain, n_sub)
+
+
+def _etd_cells(h, ubar, K, T, alpha, r0_deg_s, gain, n_sub):
     u = np.asarray(ubar, dtype=float)
     B, m = u.shape
     K = np.broadcast_to(np.asarray(K, dtype=float), (B,))
