@@ -3,6 +3,7 @@ crash-safe runs, one run at a time, the same tables on local and Dask executors.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shutil
 import subprocess
@@ -16,6 +17,7 @@ from helpers import archive_with_rejects, assert_same_tables, small_archive, sna
 
 from seatrial.errors import RunLockedError
 from seatrial.run import driver as runner
+from seatrial.run.executor import SerialExecutor
 from seatrial.run.lock import RunLock
 from seatrial.store import db
 
@@ -37,8 +39,10 @@ def archive(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def reference(archive, tmp_path_factory):
+    """The serial run with the two phases one after the other (every trial batch written
+    before the first vessel job): the tables the overlapped local and Dask runs must give."""
     out = tmp_path_factory.mktemp("ref")
-    summary = _run(archive, out, executor="serial")
+    summary = _run(archive, out, executor="serial", overlap=False)
     return out, summary, snapshot(out)
 
 
@@ -124,10 +128,63 @@ def test_dask_local_cluster_gives_the_same_tables(archive, reference, tmp_path):
 
 
 def test_local_process_pool_gives_the_same_tables(archive, reference, tmp_path):
+    """Overlapped (vessel jobs start while trial batches run, one trial per batch) against the
+    two-phase serial reference: every table equal."""
     out_ref, _, snap_ref = reference
     out = tmp_path / "local"
     _run(archive, out, executor="local", workers=2, batch_size=1)
     assert_same_tables(snap_ref, snapshot(out), rtol=FLOAT_RTOL)
+
+
+class _RecordingExecutor(SerialExecutor):
+    """The serial executor that records what was submitted, in order: ("trials", vessel ids
+    of the batch) or ("vessel", vessel id)."""
+
+    def __init__(self):
+        self.log = []
+
+    def submit(self, fn, /, *args, **kwargs):
+        if fn is runner.process_vessel:
+            self.log.append(("vessel", args[0].vessel.id))
+        else:
+            self.log.append(("trials", tuple(sorted({j.vessel_id for j in args[0]}))))
+        return super().submit(fn, *args, **kwargs)
+
+
+def _recorded_run(archive, out, monkeypatch, **kw):
+    rec = _RecordingExecutor()
+
+    @contextlib.contextmanager
+    def recording(kind, workers=None, scheduler=None):
+        yield rec
+
+    monkeypatch.setattr(runner, "make_executor", recording)
+    summary = _run(archive, out, executor="serial", batch_size=1, report=False, **kw)
+    return rec.log, summary
+
+
+def test_a_vessel_job_starts_once_its_trials_are_written_not_after_the_fleet(archive, reference, tmp_path,
+                                                                            monkeypatch):
+    """Issue #14 item 1: ship0's vessel job is submitted right after ship0's last trial batch,
+    before any batch of ship1 (the two-phase order would submit it after all six); no vessel
+    job before its own last trial batch; the tables equal the two-phase reference's."""
+    log, summary = _recorded_run(archive, tmp_path / "out", monkeypatch)
+    assert [k for k in log if k[0] == "vessel"] == [("vessel", "ship0"), ("vessel", "ship1")]
+    for kind, v in log:
+        if kind == "vessel":
+            before = log[:log.index((kind, v))]
+            after = log[log.index((kind, v)):]
+            assert sum(1 for k, vs in before if k == "trials" and v in vs) == 3, log  # zz10, zz20, ck
+            assert not any(k == "trials" and v in vs for k, vs in after), log
+    assert log.index(("vessel", "ship0")) < max(i for i, (k, vs) in enumerate(log) if vs == ("ship1",))
+    assert summary.vessels_analysed == ["ship0", "ship1"]
+    assert_same_tables(reference[2], snapshot(tmp_path / "out"), rtol=FLOAT_RTOL)
+
+
+def test_without_overlap_every_trial_batch_goes_first(archive, tmp_path, monkeypatch):
+    log, _ = _recorded_run(archive, tmp_path / "out", monkeypatch, overlap=False)
+    kinds = [k for k, _ in log]
+    assert kinds == ["trials"] * 6 + ["vessel"] * 2
 
 
 def test_schema_version_newer_than_the_code_is_refused(tmp_path):

@@ -12,11 +12,12 @@ can resume from:
    is unchanged);
 3. ``_write_vessels_and_files``: the vessels, the non-trial ledger rows and the files
    gone from the archive, in one transaction;
-4. ``_dispatch_trials``: trial batches through the executor, each batch's results in one
-   transaction (``_write_trial_results``) that also marks its vessels pending;
-5. ``_vessel_phase``: every pending vessel's vessel-level job, each result in one
-   transaction that takes the vessel off ``pending_vessels`` (``_write_vessel_result``);
-6. ``_finish``: the traces' blueprint and the views.
+4. ``_run_phases``: trial batches and vessel jobs through one executor, overlapped: each
+   trial batch's results in one transaction (``_write_trial_results``) that also marks its
+   vessels pending; a vessel's job starts once all its trial batches are written, each
+   vessel result in one transaction that takes the vessel off ``pending_vessels``
+   (``_write_vessel_result``);
+5. ``_finish``: the traces' blueprint and the views.
 
 A kill at any point keeps the committed transactions; since the database is written as a
 copy renamed into place at the end (``db.open_for_writing``), a SIGKILL before the rename
@@ -28,6 +29,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import hashlib
+import itertools
 import json
 import logging
 import math
@@ -36,9 +38,9 @@ import signal
 import threading
 import time
 import uuid
-from collections import Counter, defaultdict
+from collections import Counter, defaultdict, deque
 from collections.abc import Iterable
-from concurrent.futures import Executor
+from concurrent.futures import FIRST_COMPLETED, Executor, Future, wait
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
@@ -50,7 +52,7 @@ from seatrial.atomic import write_text_atomic
 from seatrial.errors import SeatrialError
 from seatrial.report.traces import DEFAULT_TRACE_POLICY, TRACE_NONE
 from seatrial.resources import FORMATS_DIR
-from seatrial.run.executor import DEFAULT_EXECUTOR, LOCAL, SERIAL, bounded_map, default_workers, make_executor
+from seatrial.run.executor import DEFAULT_EXECUTOR, LOCAL, SERIAL, executor_slots, make_executor
 from seatrial.run.jobs import TrialJob, TrialResult, VesselJob, VesselResult, VesselTrial
 from seatrial.run.lock import RunLock
 from seatrial.run.scan import ArchiveEntry, ArchiveError, bytes_or_empty, io_reason, scan_archive
@@ -80,6 +82,7 @@ class RunOptions:
     progress: object | None = None  # callable(kind, done, total) or None
     strict: bool = False         # exit code 3 when a file is rejected in the ledger
     report: bool = True          # write the HTML fleet report OUT/report/index.html
+    overlap: bool = True         # vessel jobs start while trial batches still run (False: after the last one)
 
 
 @dataclass
@@ -232,15 +235,10 @@ def _run_locked(con, entries: list[ArchiveEntry], archive: Path, out: Path, opts
     if not diff.jobs and not pending:
         db.apply_views(con)
         return
-    workers = opts.workers or default_workers()
     kind = _executor_kind(opts.executor, len(diff.jobs), len(pending))
-    t0 = time.perf_counter()
-    with make_executor(kind, workers, opts.scheduler) as ex:
-        _dispatch_trials(con, ex, diff, opts, summary, workers)
-        summary.timings["trials_phase"] = time.perf_counter() - t0
-        t1 = time.perf_counter()
-        _vessel_phase(con, ex, diff, out, opts, summary, workers)
-        summary.timings["vessels_phase"] = time.perf_counter() - t1
+    with make_executor(kind, opts.workers, opts.scheduler) as ex:
+        workers = executor_slots(ex, opts.workers)
+        _run_phases(con, ex, diff, out, opts, summary, workers, pending)
     _finish(con, out, opts)
 
 
@@ -406,20 +404,108 @@ def _batches(items: list, size: int) -> list[list]:
     return [items[i:i + size] for i in range(0, len(items), size)]
 
 
-def _dispatch_trials(con, ex: Executor, diff: _LedgerDiff, opts: RunOptions, summary: RunSummary,
-                     workers: int) -> None:
-    """Run the trial jobs in batches (at most 50 trials, about four batches per worker) with
-    at most two batches per worker in flight, and write each batch's results as they come
-    (one transaction per batch, ``_write_trial_results``). A kill keeps the batches
-    committed so far: their files are unchanged for the next run, the rest is redone."""
-    jobs = diff.jobs
-    size = opts.batch_size or max(1, min(50, math.ceil(len(jobs) / (workers * 4)) if jobs else 1))
-    done = 0
-    for results in bounded_map(ex, process_trials, _batches(jobs, size), max_in_flight=workers * 2):
-        _write_trial_results(con, results, summary, diff.stale)
-        done += len(results)
-        if opts.progress:
-            opts.progress("trials", done, len(jobs))
+def _trial_batches(jobs: list[TrialJob], size: int) -> list[list[TrialJob]]:
+    """The trial jobs in batches of at most ``size``, a batch never spanning two vessels (the
+    jobs come sorted by path, so a vessel's jobs are contiguous): a vessel's job can start as
+    soon as its own batches are written, never waiting for a batch that mostly belongs to the
+    next vessel."""
+    out: list[list[TrialJob]] = []
+    for _, group in itertools.groupby(jobs, key=lambda j: j.vessel_id):
+        out += _batches(list(group), size)
+    return out
+
+
+def _batch_size(n_jobs: int, workers: int, requested: int | None) -> int:
+    """Trials per batch: ``requested``, else about four batches per worker, at most 25 (one
+    batch is then a second or two of worker time: small enough to keep both the trial and
+    the vessel jobs flowing, large enough that the per-transaction cost of the writes stays
+    small)."""
+    return requested or max(1, min(25, math.ceil(n_jobs / (workers * 4)) if n_jobs else 1))
+
+
+def process_trial_batch(batch: list[TrialJob]) -> list[TrialResult]:
+    """``worker.process_trials`` without the detection objects in the results: the driver
+    writes only rows, so the detections (lists of periods, arrays) would be pickled back and
+    thrown away (what the process boundary carries back is part of the driver's time)."""
+    results = process_trials(batch)
+    for r in results:
+        r.detection = None
+    return results
+
+
+def _run_phases(con, ex: Executor, diff: _LedgerDiff, out: Path, opts: RunOptions, summary: RunSummary,
+                workers: int, pending: list[str]) -> None:
+    """The trial batches and the vessel jobs through one executor, overlapped (unless
+    ``opts.overlap`` is False: then the vessel jobs wait for the last trial batch).
+
+    A vessel's job is due once every trial batch of that vessel is committed (the vessels
+    already pending from an earlier run at once): it is built from the database then, so it
+    sees exactly the rows a run without overlap would show it. Due vessel jobs are submitted
+    before the remaining trial batches; at most two tasks per worker are in flight (the
+    driver holds no more results than that). Each trial batch is written in one
+    transaction (``_write_trial_results``, which marks its vessels pending), each vessel
+    result in one (``_write_vessel_result``, which takes its vessel off
+    ``pending_vessels``); a pending vessel whose vessel.toml is now invalid or missing loses
+    its vessel-level results and leaves ``pending_vessels`` in one transaction, once its
+    trials are re-rejected. A kill keeps what was committed; the next run redoes the rest
+    from the ledger and ``pending_vessels``. Timings: ``trials_phase`` and ``vessels_phase``
+    [s] from the start to the last trial / vessel result, ``phases`` the whole."""
+    t0 = time.perf_counter()
+    size = _batch_size(len(diff.jobs), workers, opts.batch_size)
+    trial_queue = deque(_trial_batches(diff.jobs, size))
+    remaining = Counter(j.vessel_id for j in diff.jobs)
+    to_do = sorted(set(pending) | set(remaining))
+    n_vessel_jobs = sum(1 for v in to_do if v in diff.vessels)
+    vessel_queue: deque[str] = deque()
+    changed = diff.changed
+    done_trials = done_vessels = 0
+
+    def vessel_due(v: str) -> None:
+        if v in diff.vessels:
+            vessel_queue.append(v)
+        else:  # no valid vessel.toml: its trials were rejected, its vessel-level results go
+            with transaction(con):
+                _delete_vessel_results(con, v)
+                con.execute("DELETE FROM pending_vessels WHERE vessel_id = ?", [v])
+
+    for v in to_do:
+        if not remaining[v]:
+            vessel_due(v)
+    in_flight: dict[Future, str] = {}
+    max_in_flight = max(2, workers * 2)
+    while trial_queue or vessel_queue or in_flight:
+        while len(in_flight) < max_in_flight:
+            if vessel_queue and (opts.overlap or not (trial_queue or "trials" in in_flight.values())):
+                job = _vessel_job(con, diff.vessels[vessel_queue.popleft()], out, opts, changed)
+                in_flight[ex.submit(process_vessel, job)] = "vessels"
+            elif trial_queue:
+                in_flight[ex.submit(process_trial_batch, trial_queue.popleft())] = "trials"
+            else:
+                break
+        finished, _ = wait(list(in_flight), return_when=FIRST_COMPLETED)
+        for fut in finished:
+            kind = in_flight.pop(fut)
+            if kind == "trials":
+                results = fut.result()
+                _write_trial_results(con, results, summary, diff.stale)
+                done_trials += len(results)
+                summary.timings["trials_phase"] = time.perf_counter() - t0
+                if opts.progress:
+                    opts.progress("trials", done_trials, len(diff.jobs))
+                for v in sorted({r.file_row["vessel_id"] for r in results}):
+                    remaining[v] -= sum(1 for r in results if r.file_row["vessel_id"] == v)
+                    if remaining[v] == 0:
+                        vessel_due(v)
+                del results
+            else:
+                _write_vessel_result(con, fut.result(), summary)
+                done_vessels += 1
+                summary.timings["vessels_phase"] = time.perf_counter() - t0
+                if opts.progress:
+                    opts.progress("vessels", done_vessels, n_vessel_jobs)
+    summary.vessels_analysed.sort()
+    summary.narratives = dict(sorted(summary.narratives.items()))
+    summary.timings["phases"] = time.perf_counter() - t0
 
 
 def _trial_owners(con, pairs) -> dict[tuple[str, str], str]:
@@ -501,29 +587,7 @@ def _write_ingested(con, ok: list[TrialResult], owners: dict[tuple[str, str], st
         db.replace_children(con, t, db.TRIAL_KEY, ids, [row for r in ok for row in r.tables.get(t, [])])
 
 
-# --------------------------------------------------------------------------- step 5: vessel phase
-
-def _vessel_phase(con, ex: Executor, diff: _LedgerDiff, out: Path, opts: RunOptions, summary: RunSummary,
-                  workers: int) -> None:
-    """Every pending vessel: a vessel with a valid vessel.toml gets its vessel-level job
-    (``_vessel_job``, its result written in one transaction by ``_write_vessel_result``);
-    a pending vessel whose vessel.toml is now invalid or missing loses its old vessel-level
-    results and leaves ``pending_vessels`` in one transaction. A kill keeps the vessels
-    written so far; the others stay pending and are redone by the next run."""
-    pending = _pending_vessels(con)
-    vjobs = [_vessel_job(con, diff.vessels[v], out, opts, diff.changed) for v in pending if v in diff.vessels]
-    for v in pending:
-        if v not in diff.vessels:
-            with transaction(con):
-                _delete_vessel_results(con, v)
-                con.execute("DELETE FROM pending_vessels WHERE vessel_id = ?", [v])
-    done = 0
-    for res in bounded_map(ex, process_vessel, vjobs, max_in_flight=workers * 2):
-        _write_vessel_result(con, res, summary)
-        done += 1
-        if opts.progress:
-            opts.progress("vessels", done, len(vjobs))
-
+# --------------------------------------------------------------------------- step 5: vessel jobs
 
 def _vessel_trials(con, vessel_id: str, changed: set[tuple[str, str]]) -> tuple[VesselTrial, ...]:
     """The stored trials of one vessel still in the archive, in trial-id order, with their
@@ -568,9 +632,11 @@ def _write_vessel_result(con, res: VesselResult, summary: RunSummary) -> None:
             db.replace_children(con, "model_gaps", "vessel_id", [res.vessel_id], res.tables.get("model_gaps", []))
             db.replace_children(con, "gap_narratives", "vessel_id", [res.vessel_id],
                                 [{"vessel_id": res.vessel_id, "narrative": res.narrative}] if res.narrative else [])
-        for trial_id, rel in res.traces.items():
-            con.execute("UPDATE trials SET trace_path = ? WHERE vessel_id = ? AND trial_id = ? "
-                        "AND trace_path IS DISTINCT FROM ?", [rel, res.vessel_id, trial_id, rel])
+        if res.traces:  # one statement for all the vessel's traces (one per trace cost 40 ms a vessel)
+            con.execute("UPDATE trials SET trace_path = t.rel FROM (SELECT unnest(?) AS trial_id, unnest(?) AS rel) "
+                        "AS t WHERE trials.vessel_id = ? AND trials.trial_id = t.trial_id "
+                        "AND trials.trace_path IS DISTINCT FROM t.rel",
+                        [list(res.traces), list(res.traces.values()), res.vessel_id])
         con.execute("DELETE FROM pending_vessels WHERE vessel_id = ?", [res.vessel_id])
     summary.narratives[res.vessel_id] = res.narrative
     log.info("vessel %s analysed: %d trace(s), %d warning(s)", res.vessel_id, len(res.traces),

@@ -14,8 +14,8 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Callable, Iterable, Iterator
-from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
+from collections.abc import Iterator
+from concurrent.futures import Executor, Future, ProcessPoolExecutor
 
 # The executors of `seatrial run --executor`: local processes, a Dask cluster, the calling
 # process (debugging, tiny archives).
@@ -191,17 +191,15 @@ def make_executor(kind: str = DEFAULT_EXECUTOR, workers: int | None = None,
         raise ValueError(f"Parameter `executor`: '{kind}' is not one of {EXECUTORS}")
 
 
-def bounded_map(executor: Executor, fn: Callable, items: Iterable, max_in_flight: int) -> Iterator:
-    """Submit ``fn(item)`` for every item with at most ``max_in_flight`` futures pending;
-    yield results as they complete (order not preserved)."""
-    pending: set[Future] = set()
-    for item in items:
-        pending.add(executor.submit(fn, item))
-        if len(pending) >= max_in_flight:
-            done, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for f in done:
-                yield f.result()
-    while pending:
-        done, pending = wait(pending, return_when=FIRST_COMPLETED)
-        for f in done:
-            yield f.result()
+def executor_slots(ex: Executor, requested: int | None = None) -> int:
+    """How many tasks ``ex`` runs at once: a Dask client's worker threads (a cluster started
+    elsewhere, ``--scheduler``, has as many as its workers say, whatever ``--workers`` was),
+    a process pool's workers, 1 for the serial executor. The driver sizes its batches and
+    the tasks it keeps in flight from it."""
+    client = getattr(ex, "_client", None)  # distributed.cfexecutor.ClientExecutor
+    if client is not None:
+        n = sum(client.nthreads().values())
+        return n or requested or 1
+    if isinstance(ex, SerialExecutor):
+        return 1
+    return getattr(ex, "_max_workers", None) or requested or default_workers()
