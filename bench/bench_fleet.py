@@ -1,10 +1,21 @@
-"""End-to-end fleet benchmark (issue #7): a synthetic fleet of 15-minute 10 Hz
-NMEA trials from ``seatrial simulate``, run end to end with the local executor
-and with Dask (LocalCluster) on this machine; trials per second, a per-stage
-breakdown (summed worker seconds), and the peak memory (largest RSS of any
-process of the run) for 200 and for 1000 trials.
+"""End-to-end fleet benchmark (issue #14 items 1, 3, 4, 6): a synthetic fleet of 15-minute 10 Hz
+NMEA TAG trials (``seatrial.sim.simulate.simulate_fleet``, 20 trials per vessel), run end to
+end by ``python -m seatrial run`` in a child process, with the local executor and with Dask
+(LocalCluster); per run: wall, trials/s, the peak RSS of the largest process of the run's
+tree (driver, fork server, workers, Dask nannies) and of the driver, the CPU seconds of the
+tree against the cores it had (how busy the run kept them), and the per-stage seconds of
+run_summary.json (worker seconds summed; ``trials_phase`` / ``vessels_phase`` / ``phases``
+are driver wall seconds from the start of the work).
 
-Usage: ``python -m bench fleet`` (env SEATRIAL_BENCH_TRIALS="200,1000" to change sizes).
+Dask scaling: the same archive with 1 and with 2 Dask workers (and local 1 and 2), ``--no-gaps
+--traces none --no-report`` so the trial phase is the work; the figure is the ratio of their
+``trials_phase`` seconds, both measured in this one bench run (never a test assertion).
+
+Memory flat with the fleet: the largest process's peak at every fleet size, and its ratio to
+the smallest size's (within 10 % is the target of issue #14 item 4).
+
+Usage: ``python -m bench fleet`` (200, 1000 and 5000 trials; env SEATRIAL_BENCH_TRIALS="200,1000"
+to change the sizes); ``--quick``: 40 trials.
 """
 
 from __future__ import annotations
@@ -19,81 +30,242 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
+PER_VESSEL = 20
+SAMPLE_S = 0.1  # how often the process tree's memory and CPU are read from /proc
 
 
 def _simulate(root: Path, n_trials: int, seed: int = 11) -> float:
     from seatrial.sim.simulate import simulate_fleet
 
-    per_vessel = 20
-    n_vessels = max(1, n_trials // per_vessel)
+    n_vessels = max(1, n_trials // PER_VESSEL)
     t0 = time.perf_counter()
-    simulate_fleet(root, n_vessels, per_vessel, seed, rate_hz=10.0, duration_s=900.0, formats=["nmea_tag"])
+    simulate_fleet(root, n_vessels, PER_VESSEL, seed, rate_hz=10.0, duration_s=900.0, formats=["nmea_tag"],
+                   workers=2)
     return time.perf_counter() - t0
 
 
+# ----------------------------------------------------------------------------- the process tree
+
+def _children(pid: int) -> list[int]:
+    """The child pids of ``pid`` (Linux /proc/<pid>/task/<tid>/children, every thread)."""
+    out = []
+    try:
+        tasks = os.listdir(f"/proc/{pid}/task")
+    except OSError:
+        return out
+    for tid in tasks:
+        try:
+            with open(f"/proc/{pid}/task/{tid}/children") as fh:
+                out += [int(c) for c in fh.read().split()]
+        except OSError:
+            pass
+    return out
+
+
+def _tree(pid: int) -> list[tuple[int, int | None]]:
+    """(pid, parent pid) of ``pid`` and every descendant."""
+    out, todo = [], [(pid, None)]
+    while todo:
+        p, parent = todo.pop()
+        out.append((p, parent))
+        todo += [(c, p) for c in _children(p)]
+    return out
+
+
+def _status_kb(pid: int, key: str) -> int | None:
+    try:
+        with open(f"/proc/{pid}/status") as fh:
+            for line in fh:
+                if line.startswith(key + ":"):
+                    return int(line.split()[1])
+    except OSError:
+        return None
+    return None
+
+
+def _cpu_s(pid: int) -> float | None:
+    """utime + stime [s] of ``pid`` (its own, not its children's)."""
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            stat = fh.read()
+    except OSError:
+        return None
+    fields = stat[stat.rindex(")") + 2:].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def _role(pid: int, parent: int | None, root: int) -> str:
+    """driver, forkserver (the local pool's), worker (a pool or Dask worker process), or the
+    start of the command line of anything else."""
+    if pid == root:
+        return "driver"
+    try:
+        with open(f"/proc/{pid}/cmdline", "rb") as fh:
+            cmd = fh.read().replace(b"\0", b" ").decode(errors="replace")
+    except OSError:
+        return "?"
+    if "resource_tracker" in cmd:
+        return "resource_tracker"
+    if "forkserver" in cmd and parent == root:
+        return "forkserver"
+    if "multiprocessing" in cmd or "spawn_main" in cmd:
+        return "worker"
+    return cmd[:60]
+
+
+def run_tree(cmd: list[str], env: dict | None = None, cwd: Path | None = None) -> dict:
+    """Run ``cmd`` and sample its process tree every SAMPLE_S: the peak RSS (VmHWM) and the
+    CPU seconds of every process. Returns wall [s], the return code, stdout/stderr, the
+    largest peak (also from wait4, which covers processes that lived between samples), the
+    driver's peak, per-role peaks and the CPU seconds of the whole tree."""
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(cmd, env=env, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    hwm: dict[int, int] = {}
+    cpu: dict[int, float] = {}
+    roles: dict[int, str] = {}
+    import threading
+
+    out: dict[str, str] = {}
+
+    def drain(name, stream):
+        out[name] = stream.read()
+
+    readers = [threading.Thread(target=drain, args=(n, s), daemon=True)
+               for n, s in (("stdout", proc.stdout), ("stderr", proc.stderr))]
+    for t in readers:
+        t.start()
+    status = rusage = None
+    while True:
+        for p, parent in _tree(proc.pid):
+            kb = _status_kb(p, "VmHWM")
+            if kb is not None:
+                hwm[p] = max(hwm.get(p, 0), kb)
+            c = _cpu_s(p)
+            if c is not None:
+                cpu[p] = max(cpu.get(p, 0.0), c)
+            if p not in roles:
+                roles[p] = _role(p, parent, proc.pid)
+        pid, status, rusage = os.wait4(proc.pid, os.WNOHANG)
+        if pid:
+            break
+        time.sleep(SAMPLE_S)
+    wall = time.perf_counter() - t0
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    for t in readers:
+        t.join()
+    by_role: dict[str, int] = {}
+    for p, kb in hwm.items():
+        by_role[roles[p]] = max(by_role.get(roles[p], 0), kb)
+    tree_max_kb = max([rusage.ru_maxrss] + list(hwm.values()))
+    return {"wall_s": wall, "rc": proc.returncode, "stdout": out.get("stdout", ""), "stderr": out.get("stderr", ""),
+            "peak_rss_mb": tree_max_kb / 1024.0, "driver_rss_mb": hwm.get(proc.pid, 0) / 1024.0,
+            "rss_by_role_mb": {k: v / 1024.0 for k, v in sorted(by_role.items())},
+            "cpu_s": rusage.ru_utime + rusage.ru_stime, "n_processes": len(hwm)}
+
+
 def _run(archive: Path, out: Path, executor: str, workers: int = 2, traces: str = "flagged",
-         gaps: bool = True) -> dict:
-    """One `seatrial run` in a child process; returns wall time, peak RSS and the summary."""
+         gaps: bool = True, report: bool = True) -> dict:
+    """One `seatrial run` in a child process (its tree sampled, ``run_tree``) and its summary."""
     cmd = [sys.executable, "-m", "seatrial", "run", str(archive), "--out", str(out), "--executor", executor,
            "--workers", str(workers), "--traces", traces, "--no-progress", "-q",
-           "--gaps" if gaps else "--no-gaps"]
-    # a fresh wrapper process per run, so the peak RSS is this run's (largest process of its tree)
-    wrapper = ("import resource, subprocess, sys; rc = subprocess.call(sys.argv[1:]); "
-               "print('PEAK_KB', resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss, file=sys.stderr); "
-               "sys.exit(rc)")
-    t0 = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-c", wrapper, *cmd], cwd=REPO, capture_output=True, text=True,
-                          env=dict(os.environ, PYTHONPATH=str(REPO)))
-    wall = time.perf_counter() - t0
-    if proc.returncode != 0:
-        raise RuntimeError(f"run failed: {proc.stderr[-2000:]}")
-    peak_kb = int(proc.stderr.rsplit("PEAK_KB", 1)[1].split()[0])
-    summary = json.loads((out / "run_summary.json").read_text())
-    return {"wall_s": wall, "peak_rss_mb": peak_kb / 1024.0, "summary": summary,
-            "stdout": proc.stdout.strip()}
+           "--gaps" if gaps else "--no-gaps", "--report" if report else "--no-report"]
+    r = run_tree(cmd, env=dict(os.environ, PYTHONPATH=str(REPO)), cwd=REPO)
+    if r["rc"] != 0:
+        raise RuntimeError(f"run failed (exit {r['rc']}): {r['stderr'][-2000:]}")
+    r["summary"] = json.loads((out / "run_summary.json").read_text())
+    return r
+
+
+def _cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:
+        return os.cpu_count() or 1
 
 
 def main(quick: bool = False) -> list[dict]:
-    """Print the runs and return their figures (bench.results); quick: 40 trials, local executor only."""
-    from bench.results import figure
+    """Print the runs and return their figures (bench.results)."""
+    from bench.results import figure, ratio
 
     figs: list[dict] = []
-    sizes = [int(s) for s in os.environ.get("SEATRIAL_BENCH_TRIALS", "40" if quick else "200,1000").split(",")]
-    runs = (("local", True),) if quick else (("local", True), ("dask", True), ("local", False))
+    sizes = [int(s) for s in os.environ.get("SEATRIAL_BENCH_TRIALS", "40" if quick else "200,1000,5000").split(",")]
     base = Path(tempfile.mkdtemp(prefix="seatrial-fleet-"))
+    peaks: dict[int, float] = {}
+    cores = _cores()
     try:
-        for n in sizes:
+        for i, n in enumerate(sizes):
             arch = base / f"fleet{n}"
             gen = _simulate(arch, n)
             n_files = sum(1 for _ in arch.rglob("*.nmea"))
             size_mb = sum(p.stat().st_size for p in arch.rglob("*")) / 1e6
-            print(f"fleet of {n_files} trials ({size_mb:.0f} MB NMEA) simulated in {gen:.1f} s")
-            for executor, gaps in runs:
+            print(f"fleet of {n_files} trials ({size_mb:.0f} MB NMEA) simulated in {gen:.1f} s", flush=True)
+            # the end-to-end runs: local at every size; Dask and --no-gaps at the first (and quick) only
+            runs = [("local", 2, True)] + ([("dask", 2, True), ("local", 2, False)] if i == 0 and not quick else [])
+            for executor, workers, gaps in runs:
                 out = base / f"out{n}_{executor}_{gaps}"
-                r = _run(arch, out, executor, gaps=gaps)
+                r = _run(arch, out, executor, workers, gaps=gaps)
                 s = r["summary"]
                 tps = n_files / r["wall_s"]
                 label = f"{executor}{'' if gaps else ' --no-gaps'}"
-                print(f"  {label:16s}: {r['wall_s']:.1f} s end to end, {tps:.1f} trials/s, "
-                      f"peak RSS of one process {r['peak_rss_mb']:.0f} MB; {r['stdout']}")
-                stages = {k: v for k, v in s["timings"].items()}
-                line = ", ".join(f"{k} {v:.1f}s" for k, v in sorted(stages.items()))
-                print(f"         stages (worker seconds summed): {line}")
+                busy = r["cpu_s"] / (r["wall_s"] * cores)
+                print(f"  {label:16s}: {r['wall_s']:.1f} s end to end, {tps:.1f} trials/s, peak RSS of the "
+                      f"largest process {r['peak_rss_mb']:.0f} MB (driver {r['driver_rss_mb']:.0f} MB; "
+                      f"{r['rss_by_role_mb']}), CPU {r['cpu_s']:.0f} s = {busy:.0%} of {cores} cores; "
+                      f"{r['stdout'].strip()}", flush=True)
+                stages = {k: v for k, v in s["timings"].items() if isinstance(v, (int, float))}
+                print("         stages: " + ", ".join(f"{k} {v:.1f}s" for k, v in sorted(stages.items())), flush=True)
                 key = f"fleet.{n_files}_trials.{executor}{'' if gaps else '_no_gaps'}"
-                figs += [figure(f"{key}.wall", r["wall_s"], "s", clock="wall", workers=2),
-                         figure(f"{key}.trials_per_s", tps, "trials/s", workers=2),
-                         figure(f"{key}.peak_rss", r["peak_rss_mb"], "MB", note="largest process of the run")]
-                figs += [figure(f"{key}.stage.{k}", v, "s", note="worker seconds summed")
-                         for k, v in sorted(stages.items()) if isinstance(v, (int, float))]
+                figs += [figure(f"{key}.wall", r["wall_s"], "s", clock="wall", workers=workers),
+                         figure(f"{key}.trials_per_s", tps, "trials/s", workers=workers),
+                         figure(f"{key}.peak_rss", r["peak_rss_mb"], "MB", note="largest process of the run's tree"),
+                         figure(f"{key}.driver_peak_rss", r["driver_rss_mb"], "MB"),
+                         figure(f"{key}.cpu_busy", busy, "fraction", cores=cores,
+                                note="CPU seconds of the run's tree / (wall x cores)")]
+                figs += [figure(f"{key}.stage.{k}", v, "s",
+                                note="driver wall" if k in ("trials_phase", "vessels_phase", "phases", "total")
+                                else "worker seconds summed")
+                         for k, v in sorted(stages.items())]
                 if executor == "local" and gaps:
-                    r2 = _run(arch, out, executor)
+                    peaks[n_files] = r["peak_rss_mb"]
+                    r2 = _run(arch, out, executor, workers)
                     print(f"  no-op rerun over {n_files} unchanged files: {r2['wall_s']:.2f} s "
-                          f"(in-process {r2['summary']['timings']['total']:.2f} s)")
+                          f"(in-process {r2['summary']['timings']['total']:.2f} s)", flush=True)
                     figs.append(figure(f"fleet.{n_files}_trials.noop_rerun.wall", r2["wall_s"], "s", clock="wall"))
                 shutil.rmtree(out, ignore_errors=True)
+            if i == 0:
+                figs += _scaling(base, arch, n_files, ratio, figure)
             shutil.rmtree(arch, ignore_errors=True)
+        smallest = min(peaks) if peaks else None
+        for n_files, mb in sorted(peaks.items()):
+            if n_files != smallest:
+                figs.append(ratio(f"fleet.{n_files}_trials.local.peak_rss_over_{smallest}", mb, peaks[smallest],
+                                  f"fleet.{smallest}_trials.local.peak_rss", "MB",
+                                  note="issue #14 item 4: within 1.10"))
+                print(f"  peak RSS {n_files} / {smallest} trials: {mb / peaks[smallest]:.3f}", flush=True)
     finally:
         shutil.rmtree(base, ignore_errors=True)
+    return figs
+
+
+def _scaling(base: Path, arch: Path, n_files: int, ratio, figure) -> list[dict]:
+    """1 vs 2 workers of each executor on the trial phase (``--no-gaps --traces none
+    --no-report``): the ratio of the two ``trials_phase`` seconds, measured here, one after
+    the other on the same archive."""
+    figs = []
+    for executor in ("dask", "local"):
+        phase = {}
+        for workers in (1, 2):
+            out = base / f"scale_{executor}_{workers}"
+            r = _run(arch, out, executor, workers, traces="none", gaps=False, report=False)
+            phase[workers] = r["summary"]["timings"]["trials_phase"]
+            figs.append(figure(f"fleet.{n_files}_trials.{executor}_{workers}w.trials_phase", phase[workers], "s",
+                               clock="wall", workers=workers))
+            shutil.rmtree(out, ignore_errors=True)
+        figs.append(ratio(f"fleet.{n_files}_trials.{executor}.scaling_2_over_1", phase[1], phase[2],
+                          f"fleet.{n_files}_trials.{executor}_2w.trials_phase", "s",
+                          note="trial phase, 1 worker's seconds / 2 workers' (issue #14 item 3: at least 1.8)"))
+        print(f"  {executor}: trial phase 1 worker {phase[1]:.1f} s, 2 workers {phase[2]:.1f} s: "
+              f"{phase[1] / phase[2]:.2f}x", flush=True)
     return figs
 
 
