@@ -26,6 +26,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -115,15 +116,14 @@ def _role(pid: int, parent: int | None, root: int) -> str:
 
 def run_tree(cmd: list[str], env: dict | None = None, cwd: Path | None = None) -> dict:
     """Run ``cmd`` and sample its process tree every SAMPLE_S: the peak RSS (VmHWM) and the
-    CPU seconds of every process. Returns wall [s], the return code, stdout/stderr, the
-    largest peak (also from wait4, which covers processes that lived between samples), the
-    driver's peak, per-role peaks and the CPU seconds of the whole tree."""
+    CPU seconds of every process (the CPU of the last SAMPLE_S of each process is missed).
+    Returns wall [s], the return code, stdout/stderr, the largest peak (also from wait4, which
+    covers processes that lived between samples), the driver's peak, per-role peaks and the
+    CPU seconds of the whole tree."""
     t0 = time.perf_counter()
     proc = subprocess.Popen(cmd, env=env, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    hwm: dict[int, int] = {}
-    cpu: dict[int, float] = {}
-    roles: dict[int, str] = {}
-    import threading
+    hwm: dict[tuple[int, str], int] = {}   # (pid, role) -> VmHWM [kB]
+    cpu: dict[tuple[int, str], float] = {}  # (pid, role) -> CPU seconds, last read
 
     out: dict[str, str] = {}
 
@@ -137,14 +137,15 @@ def run_tree(cmd: list[str], env: dict | None = None, cwd: Path | None = None) -
     status = rusage = None
     while True:
         for p, parent in _tree(proc.pid):
+            # keyed by (pid, role): a child read between its fork and its exec shows the
+            # driver's command line and memory; after the exec it is another process
+            key = (p, _role(p, parent, proc.pid))
             kb = _status_kb(p, "VmHWM")
             if kb is not None:
-                hwm[p] = max(hwm.get(p, 0), kb)
+                hwm[key] = max(hwm.get(key, 0), kb)
             c = _cpu_s(p)
             if c is not None:
-                cpu[p] = max(cpu.get(p, 0.0), c)
-            if p not in roles:
-                roles[p] = _role(p, parent, proc.pid)
+                cpu[key] = max(cpu.get(key, 0.0), c)
         pid, status, rusage = os.wait4(proc.pid, os.WNOHANG)
         if pid:
             break
@@ -154,13 +155,14 @@ def run_tree(cmd: list[str], env: dict | None = None, cwd: Path | None = None) -
     for t in readers:
         t.join()
     by_role: dict[str, int] = {}
-    for p, kb in hwm.items():
-        by_role[roles[p]] = max(by_role.get(roles[p], 0), kb)
+    for (_, role), kb in hwm.items():
+        by_role[role] = max(by_role.get(role, 0), kb)
+    # wait4's ru_maxrss: the largest of the driver and every descendant reaped below it
     tree_max_kb = max([rusage.ru_maxrss] + list(hwm.values()))
     return {"wall_s": wall, "rc": proc.returncode, "stdout": out.get("stdout", ""), "stderr": out.get("stderr", ""),
-            "peak_rss_mb": tree_max_kb / 1024.0, "driver_rss_mb": hwm.get(proc.pid, 0) / 1024.0,
+            "peak_rss_mb": tree_max_kb / 1024.0, "driver_rss_mb": by_role.get("driver", 0) / 1024.0,
             "rss_by_role_mb": {k: v / 1024.0 for k, v in sorted(by_role.items())},
-            "cpu_s": rusage.ru_utime + rusage.ru_stime, "n_processes": len(hwm)}
+            "cpu_s": sum(cpu.values()), "n_processes": len({p for p, _ in hwm})}
 
 
 def _run(archive: Path, out: Path, executor: str, workers: int = 2, traces: str = "flagged",

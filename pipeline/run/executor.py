@@ -138,6 +138,19 @@ def _stop_workers(ex: ProcessPoolExecutor) -> None:
             pass
 
 
+def import_stages() -> int:
+    """Import the stage modules (``PRELOAD``) in this worker; returns its pid. Run on every
+    worker when the executor starts (a Dask worker is a fresh interpreter, a local worker
+    forks from the fork server that imports them), so the start-up of the workers, a few
+    seconds of imports each, happens in parallel before the first task and not inside the
+    trial phase, whatever the cluster (LocalCluster or ``--scheduler``)."""
+    import importlib
+
+    for name in PRELOAD:
+        importlib.import_module(name)
+    return os.getpid()
+
+
 def default_workers() -> int:
     """The default worker count: the machine's cores, at most 8."""
     return max(1, min(os.cpu_count() or 1, 8))
@@ -162,6 +175,8 @@ def make_executor(kind: str = DEFAULT_EXECUTOR, workers: int | None = None,
             ex = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init,
                                      initargs=(os.getpid(),))
         try:
+            for f in [ex.submit(import_stages) for _ in range(workers)]:
+                f.result()
             yield ex
         except BaseException:
             # the driver is failing or was told to stop (SIGTERM): do not wait for the
@@ -179,6 +194,7 @@ def make_executor(kind: str = DEFAULT_EXECUTOR, workers: int | None = None,
         if scheduler:
             client = Client(scheduler)
             try:
+                client.run(import_stages)
                 yield client.get_executor(pure=False)
             finally:
                 client.close()
@@ -186,6 +202,7 @@ def make_executor(kind: str = DEFAULT_EXECUTOR, workers: int | None = None,
             with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                               dashboard_address=None, silence_logs=40) as cluster, \
                     Client(cluster) as client:
+                client.run(import_stages)
                 yield client.get_executor(pure=False)
     else:
         raise ValueError(f"Parameter `executor`: '{kind}' is not one of {EXECUTORS}")
