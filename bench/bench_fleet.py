@@ -105,6 +105,8 @@ def _role(pid: int, parent: int | None, root: int) -> str:
             cmd = fh.read().replace(b"\0", b" ").decode(errors="replace")
     except OSError:
         return "?"
+    if not cmd:  # a zombie (exited, not yet reaped): its CPU was read while it ran
+        return "exited"
     if "resource_tracker" in cmd:
         return "resource_tracker"
     if "forkserver" in cmd and parent == root:
@@ -140,6 +142,8 @@ def run_tree(cmd: list[str], env: dict | None = None, cwd: Path | None = None) -
             # keyed by (pid, role): a child read between its fork and its exec shows the
             # driver's command line and memory; after the exec it is another process
             key = (p, _role(p, parent, proc.pid))
+            if key[1] == "exited":
+                continue
             kb = _status_kb(p, "VmHWM")
             if kb is not None:
                 hwm[key] = max(hwm.get(key, 0), kb)
@@ -157,12 +161,15 @@ def run_tree(cmd: list[str], env: dict | None = None, cwd: Path | None = None) -
     by_role: dict[str, int] = {}
     for (_, role), kb in hwm.items():
         by_role[role] = max(by_role.get(role, 0), kb)
+    cpu_by_role: dict[str, float] = {}
+    for (_, role), c in cpu.items():
+        cpu_by_role[role] = cpu_by_role.get(role, 0.0) + c
     # wait4's ru_maxrss: the largest of the driver and every descendant reaped below it
     tree_max_kb = max([rusage.ru_maxrss] + list(hwm.values()))
     return {"wall_s": wall, "rc": proc.returncode, "stdout": out.get("stdout", ""), "stderr": out.get("stderr", ""),
             "peak_rss_mb": tree_max_kb / 1024.0, "driver_rss_mb": by_role.get("driver", 0) / 1024.0,
             "rss_by_role_mb": {k: v / 1024.0 for k, v in sorted(by_role.items())},
-            "cpu_s": sum(cpu.values()), "n_processes": len({p for p, _ in hwm})}
+            "cpu_s": sum(cpu.values()), "cpu_by_role_s": cpu_by_role, "n_processes": len({p for p, _ in hwm})}
 
 
 def _run(archive: Path, out: Path, executor: str, workers: int = 2, traces: str = "flagged",
@@ -229,6 +236,16 @@ def main(quick: bool = False) -> list[dict]:
                          for k, v in sorted(stages.items())]
                 if executor == "local" and gaps:
                     peaks[n_files] = r["peak_rss_mb"]
+                    # the fleet report alone (the run writes it in the driver, last): its share of
+                    # the wall and of the driver's peak
+                    rep = run_tree([sys.executable, "-m", "seatrial", "report", "--out", str(out)],
+                                   env=dict(os.environ, PYTHONPATH=str(REPO)), cwd=REPO)
+                    print(f"  the fleet report alone: {rep['wall_s']:.1f} s, peak RSS {rep['peak_rss_mb']:.0f} MB, "
+                          f"{(out / 'report' / 'index.html').stat().st_size / 1e6:.1f} MB of HTML", flush=True)
+                    figs += [figure(f"fleet.{n_files}_trials.report_alone.wall", rep["wall_s"], "s", clock="wall"),
+                             figure(f"fleet.{n_files}_trials.report_alone.peak_rss", rep["peak_rss_mb"], "MB"),
+                             figure(f"fleet.{n_files}_trials.report_alone.html_size",
+                                    (out / "report" / "index.html").stat().st_size / 1e6, "MB")]
                     r2 = _run(arch, out, executor, workers)
                     print(f"  no-op rerun over {n_files} unchanged files: {r2['wall_s']:.2f} s "
                           f"(in-process {r2['summary']['timings']['total']:.2f} s)", flush=True)

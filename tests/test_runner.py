@@ -240,3 +240,25 @@ def test_schema_version_older_without_migration_stops_with_advice(tmp_path):
     con.close()
     with pytest.raises(db.DatabaseError, match="no migration .* move the output folder aside"):
         db.open_database(path)
+
+
+def test_trial_results_cross_back_as_rows_only(archive, tmp_path):
+    """What a trial batch sends back to the driver: the rows of worker.process_trials, without
+    the detection objects the driver never reads (a third of the pickled bytes of a result)."""
+    import pickle
+
+    from seatrial.run.scan import scan_archive
+    from seatrial.run.worker import process_trials
+
+    con = db.open_database(tmp_path / "fleet.duckdb")
+    try:
+        diff = runner._diff_with_ledger(con, scan_archive(archive), tmp_path, runner.RunSummary(archive="", out=""))
+    finally:
+        con.close()
+    jobs = [j for j in diff.jobs if j.trial_id.endswith("_s")]  # the 10/10 zigzags
+    full, rows = process_trials(jobs), runner.process_trial_batch(jobs)
+    assert all(r.detection is not None for r in full)
+    assert all(r.detection is None for r in rows)
+    same = lambda rs: pickle.dumps([(r.file_row, r.trial_row, r.tables) for r in rs])  # noqa: E731 - NaN-safe
+    assert same(rows) == same(full)
+    assert len(pickle.dumps(rows)) < len(pickle.dumps(full))

@@ -583,8 +583,11 @@ def _write_ingested(con, ok: list[TrialResult], owners: dict[tuple[str, str], st
                          f"id '{k[1]}' is now used by {r.trial_row['path']}, whose results "
                          f"replaced its own", prev])
     db.upsert(con, "trials", [r.trial_row for r in ok], list(db.TRIAL_KEY))
+    # child rows exist only beside a trials row (sql/checks/no_orphan_rows.sql): a trial new
+    # to the database has none to delete, which spares a fresh fleet five DELETEs a batch
+    had_rows = [k for k in ids if k in owners]
     for t in TRIAL_CHILD_TABLES + ("criterion",):
-        db.replace_children(con, t, db.TRIAL_KEY, ids, [row for r in ok for row in r.tables.get(t, [])])
+        db.replace_children(con, t, db.TRIAL_KEY, had_rows, [row for r in ok for row in r.tables.get(t, [])])
 
 
 # --------------------------------------------------------------------------- step 5: vessel jobs
