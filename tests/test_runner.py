@@ -121,9 +121,15 @@ def test_a_stale_lock_of_a_killed_run_is_recovered(tmp_path):
 
 
 def test_dask_local_cluster_gives_the_same_tables(archive, reference, tmp_path):
+    """`seatrial run -q --executor dask` (a LocalCluster of 2 workers) gives the two-phase
+    reference's tables, and -q keeps distributed's start-up chatter off stderr."""
     out_ref, _, snap_ref = reference
     out = tmp_path / "dask"
-    _run(archive, out, executor="dask", workers=2)
+    proc = subprocess.run([sys.executable, "-m", "seatrial", "run", str(archive), "--out", str(out), "--executor",
+                           "dask", "--workers", "2", "--traces", "all", "--no-progress", "--no-report", "-q"],
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "Scheduler at" not in proc.stderr and "distributed" not in proc.stderr, proc.stderr[-3000:]
     assert_same_tables(snap_ref, snapshot(out), rtol=FLOAT_RTOL)
 
 

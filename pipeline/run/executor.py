@@ -8,6 +8,7 @@ Both are a ``concurrent.futures.Executor``: ``ProcessPoolExecutor`` locally,
 from __future__ import annotations
 
 import contextlib
+import logging
 import multiprocessing
 import os
 import signal
@@ -190,22 +191,38 @@ def make_executor(kind: str = DEFAULT_EXECUTOR, workers: int | None = None,
 
         distributed = import_extra("dask.distributed", "dask", "--executor dask")
         Client, LocalCluster = distributed.Client, distributed.LocalCluster
-
-        if scheduler:
-            client = Client(scheduler)
-            try:
-                client.run(import_stages)
-                yield client.get_executor(pure=False)
-            finally:
-                client.close()
-        else:
-            with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                              dashboard_address=None, silence_logs=40) as cluster, \
-                    Client(cluster) as client:
-                client.run(import_stages)
-                yield client.get_executor(pure=False)
+        # distributed logs its start-up at INFO on its own loggers; under the CLI's logging (a
+        # handler on the root logger) those records reached stderr even with -q. Its level
+        # follows seatrial's, never below WARNING, while the executor lives.
+        dlog = logging.getLogger("distributed")
+        saved_level = dlog.level
+        dlog.setLevel(max(logging.WARNING, logging.getLogger("seatrial").getEffectiveLevel()))
+        try:
+            with _dask_executor(Client, LocalCluster, workers, scheduler) as ex:
+                yield ex
+        finally:
+            dlog.setLevel(saved_level)
     else:
         raise ValueError(f"Parameter `executor`: '{kind}' is not one of {EXECUTORS}")
+
+
+@contextlib.contextmanager
+def _dask_executor(Client, LocalCluster, workers: int, scheduler: str | None) -> Iterator[Executor]:
+    """A Dask client's executor: on the cluster at ``scheduler``, else on a LocalCluster of
+    ``workers`` single-threaded worker processes (closed on the way out); every worker has
+    imported the stages before the first task (``import_stages``)."""
+    if scheduler:
+        client = Client(scheduler)
+        try:
+            client.run(import_stages)
+            yield client.get_executor(pure=False)
+        finally:
+            client.close()
+    else:
+        with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                          dashboard_address=None, silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
+            client.run(import_stages)
+            yield client.get_executor(pure=False)
 
 
 def executor_slots(ex: Executor, requested: int | None = None) -> int:
