@@ -4,6 +4,8 @@ crash-safe runs, one run at a time, the same tables on local and Dask executors.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
+import hashlib
 import os
 import shutil
 import subprocess
@@ -64,6 +66,10 @@ def test_every_input_file_is_in_the_ledger(archive, reference):
     # every zigzag has the three K/T estimates
     kt = snap["kt_estimates"]
     assert len(kt) == 4 * 3
+    # the ledger's sha256 of every file is hashlib's of its bytes (trial logs are hashed by
+    # their worker, the other files by the driver)
+    for path, sha in zip(files["path"], files["sha256"]):
+        assert sha == hashlib.sha256((archive / path).read_bytes()).hexdigest(), path
 
 
 def test_second_run_is_a_noop(archive, reference, tmp_path):
@@ -262,9 +268,35 @@ def test_trial_results_cross_back_as_rows_only(archive, tmp_path):
     finally:
         con.close()
     jobs = [j for j in diff.jobs if j.trial_id.endswith("_s")]  # the 10/10 zigzags
-    full, rows = process_trials(jobs), runner.process_trial_batch(jobs)
+    full, rows = process_trials([runner._hash_job(j) for j in jobs]), runner.process_trial_batch(jobs)
     assert all(r.detection is not None for r in full)
     assert all(r.detection is None for r in rows)
     same = lambda rs: pickle.dumps([(r.file_row, r.trial_row, r.tables) for r in rs])  # noqa: E731 - NaN-safe
     assert same(rows) == same(full)
     assert len(pickle.dumps(rows)) < len(pickle.dumps(full))
+
+
+def test_new_trial_logs_are_hashed_by_their_worker_not_by_the_ledger_diff(archive, tmp_path, monkeypatch):
+    """Issue #14 item 1 (the driver's own time): the ledger diff of a new archive reads no
+    trial log (their sha256 is left to the worker that ingests them); a trial batch fills it
+    in, equal to hashlib's; a trial log that cannot be read is rejected as before."""
+    from seatrial.run.scan import scan_archive
+
+    hashed = []
+    real = runner._sha256
+    monkeypatch.setattr(runner, "_sha256", lambda p: hashed.append(str(p)) or real(p))
+    con = db.open_database(tmp_path / "fleet.duckdb")
+    try:
+        diff = runner._diff_with_ledger(con, scan_archive(archive), tmp_path, runner.RunSummary(archive="", out=""))
+    finally:
+        con.close()
+    assert len(diff.jobs) == 6 and all(j.file_row["sha256"] is None for j in diff.jobs)
+    assert not set(hashed) & {j.path for j in diff.jobs}
+    assert hashed  # the other files (vessel.toml, sidecars, rejects) are still hashed by the driver
+    jobs = [j for j in diff.jobs if j.trial_id.endswith("_s")]
+    for r in runner.process_trial_batch(jobs):
+        assert r.file_row["sha256"] == hashlib.sha256((archive / r.file_row["path"]).read_bytes()).hexdigest()
+    gone = dataclasses.replace(jobs[0], path=str(tmp_path / "vanished.nmea"))
+    (res,) = runner.process_trial_batch([gone])
+    assert res.file_row["status"] == "rejected" and res.file_row["sha256"] == ""
+    assert res.file_row["reason"].startswith(f"io_error: {gone.rel_path}: no such file")

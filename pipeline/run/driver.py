@@ -320,13 +320,16 @@ def _diff_with_ledger(con, entries: list[ArchiveEntry], out: Path, summary: RunS
             summary.count(e.vessel_id)["unchanged"] += 1
             continue
         sha = ""  # '' = the content was not read (not a regular file, or unreadable)
-        if not e.unread:
+        # a trial log with no ledger row of its key needs no hash to be decided: its worker
+        # hashes it (in parallel, beside the ingest that reads it anyway; process_trial_batch)
+        in_worker = e.role == "trial" and not same_key and not e.unread
+        if not e.unread and not in_worker:
             try:
                 sha = _sha256(e.path)
             except OSError as exc:  # e.g. mode 000: this file is rejected, the run goes on
                 e.reject = e.reject or f"io_error: {e.rel}: {io_reason(exc)}"
         base = {"path": e.rel, "vessel_id": e.vessel_id, "trial_id": e.trial_id, "role": e.role,
-                "sha256": sha, "size_bytes": st.st_size if st else 0,
+                "sha256": None if in_worker else sha, "size_bytes": st.st_size if st else 0,
                 "mtime_ns": st.st_mtime_ns if st else 0, "config_hash": e.config_hash}
         if same_key and sha and p["sha256"] == sha:
             summary.unchanged += 1
@@ -423,11 +426,26 @@ def _batch_size(n_jobs: int, workers: int, requested: int | None) -> int:
     return requested or max(1, min(25, math.ceil(n_jobs / (workers * 4)) if n_jobs else 1))
 
 
+def _hash_job(job: TrialJob) -> TrialJob:
+    """``job`` with the sha256 of its file in its ledger row, when the ledger diff left it to
+    the worker (``None``); a file that cannot be read is rejected as the diff would have
+    (``io_error``, sha256 '')."""
+    if job.file_row.get("sha256") is not None:
+        return job
+    try:
+        return dataclasses.replace(job, file_row=dict(job.file_row, sha256=_sha256(Path(job.path))))
+    except OSError as exc:  # e.g. mode 000: this file is rejected, the batch goes on
+        return dataclasses.replace(job, file_row=dict(job.file_row, sha256=""),
+                                   reject=job.reject or f"io_error: {job.rel_path}: {io_reason(exc)}")
+
+
 def process_trial_batch(batch: list[TrialJob]) -> list[TrialResult]:
-    """``worker.process_trials`` without the detection objects in the results: the driver
-    writes only rows, so the detections (lists of periods, arrays) would be pickled back and
-    thrown away (what the process boundary carries back is part of the driver's time)."""
-    results = process_trials(batch)
+    """``worker.process_trials`` on a worker, wrapped: the files the ledger diff did not hash
+    are hashed here (``_hash_job``: the driver's serial sha256 of every new file was a
+    second or two of a 1000-trial run before any worker started), and the results go back
+    without the detection objects: the driver writes only rows, so the detections would be
+    pickled back and thrown away."""
+    results = process_trials([_hash_job(j) for j in batch])
     for r in results:
         r.detection = None
     return results
