@@ -95,6 +95,16 @@ def _cpu_s(pid: int) -> float | None:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
+def _run_delay_s(pid: int) -> float | None:
+    """Seconds ``pid`` has spent runnable but waiting for a CPU (/proc/<pid>/schedstat, second
+    field, ns): a process that waits there is starved of cores, not blocked on I/O or a lock."""
+    try:
+        with open(f"/proc/{pid}/schedstat") as fh:
+            return int(fh.read().split()[1]) / 1e9
+    except (OSError, IndexError, ValueError):
+        return None
+
+
 def _role(pid: int, parent: int | None, root: int) -> str:
     """driver, forkserver (the local pool's), worker (a pool or Dask worker process), or the
     start of the command line of anything else."""
@@ -126,6 +136,7 @@ def run_tree(cmd: list[str], env: dict | None = None, cwd: Path | None = None) -
     proc = subprocess.Popen(cmd, env=env, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     hwm: dict[tuple[int, str], int] = {}   # (pid, role) -> VmHWM [kB]
     cpu: dict[tuple[int, str], float] = {}  # (pid, role) -> CPU seconds, last read
+    waited: dict[tuple[int, str], float] = {}  # (pid, role) -> seconds runnable, waiting for a CPU
 
     out: dict[str, str] = {}
 
@@ -150,6 +161,9 @@ def run_tree(cmd: list[str], env: dict | None = None, cwd: Path | None = None) -
             c = _cpu_s(p)
             if c is not None:
                 cpu[key] = max(cpu.get(key, 0.0), c)
+            w = _run_delay_s(p)
+            if w is not None:
+                waited[key] = max(waited.get(key, 0.0), w)
         pid, status, rusage = os.wait4(proc.pid, os.WNOHANG)
         if pid:
             break
@@ -164,12 +178,16 @@ def run_tree(cmd: list[str], env: dict | None = None, cwd: Path | None = None) -
     cpu_by_role: dict[str, float] = {}
     for (_, role), c in cpu.items():
         cpu_by_role[role] = cpu_by_role.get(role, 0.0) + c
+    wait_by_role: dict[str, float] = {}
+    for (_, role), w in waited.items():
+        wait_by_role[role] = wait_by_role.get(role, 0.0) + w
     # wait4's ru_maxrss: the largest of the driver and every descendant reaped below it
     tree_max_kb = max([rusage.ru_maxrss] + list(hwm.values()))
     return {"wall_s": wall, "rc": proc.returncode, "stdout": out.get("stdout", ""), "stderr": out.get("stderr", ""),
             "peak_rss_mb": tree_max_kb / 1024.0, "driver_rss_mb": by_role.get("driver", 0) / 1024.0,
             "rss_by_role_mb": {k: v / 1024.0 for k, v in sorted(by_role.items())},
-            "cpu_s": sum(cpu.values()), "cpu_by_role_s": cpu_by_role, "n_processes": len({p for p, _ in hwm})}
+            "cpu_s": sum(cpu.values()), "cpu_by_role_s": cpu_by_role, "cpu_wait_by_role_s": wait_by_role,
+            "n_processes": len({p for p, _ in hwm})}
 
 
 def _run(archive: Path, out: Path, executor: str, workers: int = 2, traces: str = "flagged",
@@ -217,9 +235,12 @@ def main(quick: bool = False) -> list[dict]:
                 tps = n_files / r["wall_s"]
                 label = f"{executor}{'' if gaps else ' --no-gaps'}"
                 busy = r["cpu_s"] / (r["wall_s"] * cores)
+                worker_wait = r["cpu_wait_by_role_s"].get("worker", 0.0)
+                worker_cpu = r["cpu_by_role_s"].get("worker", 0.0)
                 print(f"  {label:16s}: {r['wall_s']:.1f} s end to end, {tps:.1f} trials/s, peak RSS of the "
                       f"largest process {r['peak_rss_mb']:.0f} MB (driver {r['driver_rss_mb']:.0f} MB; "
                       f"{r['rss_by_role_mb']}), CPU {r['cpu_s']:.0f} s = {busy:.0%} of {cores} cores; "
+                      f"workers ran {worker_cpu:.0f} s and waited {worker_wait:.0f} s for a CPU; "
                       f"{r['stdout'].strip()}", flush=True)
                 stages = {k: v for k, v in s["timings"].items() if isinstance(v, (int, float))}
                 print("         stages: " + ", ".join(f"{k} {v:.1f}s" for k, v in sorted(stages.items())), flush=True)
@@ -229,7 +250,9 @@ def main(quick: bool = False) -> list[dict]:
                          figure(f"{key}.peak_rss", r["peak_rss_mb"], "MB", note="largest process of the run's tree"),
                          figure(f"{key}.driver_peak_rss", r["driver_rss_mb"], "MB"),
                          figure(f"{key}.cpu_busy", busy, "fraction", cores=cores,
-                                note="CPU seconds of the run's tree / (wall x cores)")]
+                                note="CPU seconds of the run's tree / (wall x cores)"),
+                         figure(f"{key}.worker_cpu_wait", worker_wait, "s",
+                                note="seconds the workers were runnable but waited for a CPU (schedstat)")]
                 figs += [figure(f"{key}.stage.{k}", v, "s",
                                 note="driver wall" if k in ("trials_phase", "vessels_phase", "phases", "total")
                                 else "worker seconds summed")
@@ -277,6 +300,12 @@ def _scaling(base: Path, arch: Path, n_files: int, ratio, figure) -> list[dict]:
             out = base / f"scale_{executor}_{workers}"
             r = _run(arch, out, executor, workers, traces="none", gaps=False, report=False)
             phase[workers] = r["summary"]["timings"]["trials_phase"]
+            print(f"    {executor} {workers} worker(s): trial phase {phase[workers]:.1f} s; workers ran "
+                  f"{r['cpu_by_role_s'].get('worker', 0.0):.1f} s, waited {r['cpu_wait_by_role_s'].get('worker', 0.0):.1f} s "
+                  f"for a CPU; driver {r['cpu_by_role_s'].get('driver', 0.0):.1f} s", flush=True)
+            figs.append(figure(f"fleet.{n_files}_trials.{executor}_{workers}w.worker_cpu_wait",
+                               r["cpu_wait_by_role_s"].get("worker", 0.0), "s",
+                               note="runnable but waiting for a CPU: other processes held the cores"))
             figs.append(figure(f"fleet.{n_files}_trials.{executor}_{workers}w.trials_phase", phase[workers], "s",
                                clock="wall", workers=workers))
             shutil.rmtree(out, ignore_errors=True)
