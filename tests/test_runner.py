@@ -3,6 +3,9 @@ crash-safe runs, one run at a time, the same tables on local and Dask executors.
 
 from __future__ import annotations
 
+import contextlib
+import dataclasses
+import hashlib
 import os
 import shutil
 import subprocess
@@ -16,6 +19,7 @@ from helpers import archive_with_rejects, assert_same_tables, small_archive, sna
 
 from seatrial.errors import RunLockedError
 from seatrial.run import driver as runner
+from seatrial.run.executor import SerialExecutor
 from seatrial.run.lock import RunLock
 from seatrial.store import db
 
@@ -37,8 +41,10 @@ def archive(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def reference(archive, tmp_path_factory):
+    """The serial run with the two phases one after the other (every trial batch written
+    before the first vessel job): the tables the overlapped local and Dask runs must give."""
     out = tmp_path_factory.mktemp("ref")
-    summary = _run(archive, out, executor="serial")
+    summary = _run(archive, out, executor="serial", overlap=False)
     return out, summary, snapshot(out)
 
 
@@ -60,6 +66,10 @@ def test_every_input_file_is_in_the_ledger(archive, reference):
     # every zigzag has the three K/T estimates
     kt = snap["kt_estimates"]
     assert len(kt) == 4 * 3
+    # the ledger's sha256 of every file is hashlib's of its bytes (trial logs are hashed by
+    # their worker, the other files by the driver)
+    for path, sha in zip(files["path"], files["sha256"]):
+        assert sha == hashlib.sha256((archive / path).read_bytes()).hexdigest(), path
 
 
 def test_second_run_is_a_noop(archive, reference, tmp_path):
@@ -117,17 +127,76 @@ def test_a_stale_lock_of_a_killed_run_is_recovered(tmp_path):
 
 
 def test_dask_local_cluster_gives_the_same_tables(archive, reference, tmp_path):
+    """`seatrial run -q --executor dask` (a LocalCluster of 2 workers) gives the two-phase
+    reference's tables, and -q keeps distributed's start-up chatter off stderr."""
     out_ref, _, snap_ref = reference
     out = tmp_path / "dask"
-    _run(archive, out, executor="dask", workers=2)
+    proc = subprocess.run([sys.executable, "-m", "seatrial", "run", str(archive), "--out", str(out), "--executor",
+                           "dask", "--workers", "2", "--traces", "all", "--no-progress", "--no-report", "-q"],
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "Scheduler at" not in proc.stderr and "distributed" not in proc.stderr, proc.stderr[-3000:]
     assert_same_tables(snap_ref, snapshot(out), rtol=FLOAT_RTOL)
 
 
 def test_local_process_pool_gives_the_same_tables(archive, reference, tmp_path):
+    """Overlapped (vessel jobs start while trial batches run, one trial per batch) against the
+    two-phase serial reference: every table equal."""
     out_ref, _, snap_ref = reference
     out = tmp_path / "local"
     _run(archive, out, executor="local", workers=2, batch_size=1)
     assert_same_tables(snap_ref, snapshot(out), rtol=FLOAT_RTOL)
+
+
+class _RecordingExecutor(SerialExecutor):
+    """The serial executor that records what was submitted, in order: ("trials", vessel ids
+    of the batch) or ("vessel", vessel id)."""
+
+    def __init__(self):
+        self.log = []
+
+    def submit(self, fn, /, *args, **kwargs):
+        if fn is runner.process_vessel:
+            self.log.append(("vessel", args[0].vessel.id))
+        else:
+            self.log.append(("trials", tuple(sorted({j.vessel_id for j in args[0]}))))
+        return super().submit(fn, *args, **kwargs)
+
+
+def _recorded_run(archive, out, monkeypatch, **kw):
+    rec = _RecordingExecutor()
+
+    @contextlib.contextmanager
+    def recording(kind, workers=None, scheduler=None):
+        yield rec
+
+    monkeypatch.setattr(runner, "make_executor", recording)
+    summary = _run(archive, out, executor="serial", batch_size=1, report=False, **kw)
+    return rec.log, summary
+
+
+def test_a_vessel_job_starts_once_its_trials_are_written_not_after_the_fleet(archive, reference, tmp_path,
+                                                                            monkeypatch):
+    """Issue #14 item 1: ship0's vessel job is submitted right after ship0's last trial batch,
+    before any batch of ship1 (the two-phase order would submit it after all six); no vessel
+    job before its own last trial batch; the tables equal the two-phase reference's."""
+    log, summary = _recorded_run(archive, tmp_path / "out", monkeypatch)
+    assert [k for k in log if k[0] == "vessel"] == [("vessel", "ship0"), ("vessel", "ship1")]
+    for kind, v in log:
+        if kind == "vessel":
+            before = log[:log.index((kind, v))]
+            after = log[log.index((kind, v)):]
+            assert sum(1 for k, vs in before if k == "trials" and v in vs) == 3, log  # zz10, zz20, ck
+            assert not any(k == "trials" and v in vs for k, vs in after), log
+    assert log.index(("vessel", "ship0")) < max(i for i, (k, vs) in enumerate(log) if vs == ("ship1",))
+    assert summary.vessels_analysed == ["ship0", "ship1"]
+    assert_same_tables(reference[2], snapshot(tmp_path / "out"), rtol=FLOAT_RTOL)
+
+
+def test_without_overlap_every_trial_batch_goes_first(archive, tmp_path, monkeypatch):
+    log, _ = _recorded_run(archive, tmp_path / "out", monkeypatch, overlap=False)
+    kinds = [k for k, _ in log]
+    assert kinds == ["trials"] * 6 + ["vessel"] * 2
 
 
 def test_schema_version_newer_than_the_code_is_refused(tmp_path):
@@ -183,3 +252,51 @@ def test_schema_version_older_without_migration_stops_with_advice(tmp_path):
     con.close()
     with pytest.raises(db.DatabaseError, match="no migration .* move the output folder aside"):
         db.open_database(path)
+
+
+def test_trial_results_cross_back_as_rows_only(archive, tmp_path):
+    """What a trial batch sends back to the driver: the rows of worker.process_trials, without
+    the detection objects the driver never reads (a third of the pickled bytes of a result)."""
+    import pickle
+
+    from seatrial.run.scan import scan_archive
+    from seatrial.run.worker import process_trials
+
+    con = db.open_database(tmp_path / "fleet.duckdb")
+    try:
+        diff = runner._diff_with_ledger(con, scan_archive(archive), tmp_path, runner.RunSummary(archive="", out=""))
+    finally:
+        con.close()
+    jobs = [j for j in diff.jobs if j.trial_id.endswith("_s")]  # the 10/10 zigzags
+    full, rows = process_trials([runner._hash_job(j) for j in jobs]), runner.process_trial_batch(jobs)
+    assert all(r.detection is not None for r in full)
+    assert all(r.detection is None for r in rows)
+    same = lambda rs: pickle.dumps([(r.file_row, r.trial_row, r.tables) for r in rs])  # noqa: E731 - NaN-safe
+    assert same(rows) == same(full)
+    assert len(pickle.dumps(rows)) < len(pickle.dumps(full))
+
+
+def test_new_trial_logs_are_hashed_by_their_worker_not_by_the_ledger_diff(archive, tmp_path, monkeypatch):
+    """Issue #14 item 1 (the driver's own time): the ledger diff of a new archive reads no
+    trial log (their sha256 is left to the worker that ingests them); a trial batch fills it
+    in, equal to hashlib's; a trial log that cannot be read is rejected as before."""
+    from seatrial.run.scan import scan_archive
+
+    hashed = []
+    real = runner._sha256
+    monkeypatch.setattr(runner, "_sha256", lambda p: hashed.append(str(p)) or real(p))
+    con = db.open_database(tmp_path / "fleet.duckdb")
+    try:
+        diff = runner._diff_with_ledger(con, scan_archive(archive), tmp_path, runner.RunSummary(archive="", out=""))
+    finally:
+        con.close()
+    assert len(diff.jobs) == 6 and all(j.file_row["sha256"] is None for j in diff.jobs)
+    assert not set(hashed) & {j.path for j in diff.jobs}
+    assert hashed  # the other files (vessel.toml, sidecars, rejects) are still hashed by the driver
+    jobs = [j for j in diff.jobs if j.trial_id.endswith("_s")]
+    for r in runner.process_trial_batch(jobs):
+        assert r.file_row["sha256"] == hashlib.sha256((archive / r.file_row["path"]).read_bytes()).hexdigest()
+    gone = dataclasses.replace(jobs[0], path=str(tmp_path / "vanished.nmea"))
+    (res,) = runner.process_trial_batch([gone])
+    assert res.file_row["status"] == "rejected" and res.file_row["sha256"] == ""
+    assert res.file_row["reason"].startswith(f"io_error: {gone.rel_path}: no such file")

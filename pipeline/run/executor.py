@@ -8,14 +8,15 @@ Both are a ``concurrent.futures.Executor``: ``ProcessPoolExecutor`` locally,
 from __future__ import annotations
 
 import contextlib
+import logging
 import multiprocessing
 import os
 import signal
 import sys
 import threading
 import time
-from collections.abc import Callable, Iterable, Iterator
-from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
+from collections.abc import Iterator
+from concurrent.futures import Executor, Future, ProcessPoolExecutor
 
 # The executors of `seatrial run --executor`: local processes, a Dask cluster, the calling
 # process (debugging, tiny archives).
@@ -138,6 +139,19 @@ def _stop_workers(ex: ProcessPoolExecutor) -> None:
             pass
 
 
+def import_stages() -> int:
+    """Import the stage modules (``PRELOAD``) in this worker; returns its pid. Run on every
+    worker when the executor starts (a Dask worker is a fresh interpreter, a local worker
+    forks from the fork server that imports them), so the start-up of the workers, a few
+    seconds of imports each, happens in parallel before the first task and not inside the
+    trial phase, whatever the cluster (LocalCluster or ``--scheduler``)."""
+    import importlib
+
+    for name in PRELOAD:
+        importlib.import_module(name)
+    return os.getpid()
+
+
 def default_workers() -> int:
     """The default worker count: the machine's cores, at most 8."""
     return max(1, min(os.cpu_count() or 1, 8))
@@ -162,6 +176,8 @@ def make_executor(kind: str = DEFAULT_EXECUTOR, workers: int | None = None,
             ex = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init,
                                      initargs=(os.getpid(),))
         try:
+            for f in [ex.submit(import_stages) for _ in range(workers)]:
+                f.result()
             yield ex
         except BaseException:
             # the driver is failing or was told to stop (SIGTERM): do not wait for the
@@ -175,33 +191,49 @@ def make_executor(kind: str = DEFAULT_EXECUTOR, workers: int | None = None,
 
         distributed = import_extra("dask.distributed", "dask", "--executor dask")
         Client, LocalCluster = distributed.Client, distributed.LocalCluster
-
-        if scheduler:
-            client = Client(scheduler)
-            try:
-                yield client.get_executor(pure=False)
-            finally:
-                client.close()
-        else:
-            with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                              dashboard_address=None, silence_logs=40) as cluster, \
-                    Client(cluster) as client:
-                yield client.get_executor(pure=False)
+        # distributed logs its start-up at INFO on its own loggers; under the CLI's logging (a
+        # handler on the root logger) those records reached stderr even with -q. Its level
+        # follows seatrial's, never below WARNING, while the executor lives.
+        dlog = logging.getLogger("distributed")
+        saved_level = dlog.level
+        dlog.setLevel(max(logging.WARNING, logging.getLogger("seatrial").getEffectiveLevel()))
+        try:
+            with _dask_executor(Client, LocalCluster, workers, scheduler) as ex:
+                yield ex
+        finally:
+            dlog.setLevel(saved_level)
     else:
         raise ValueError(f"Parameter `executor`: '{kind}' is not one of {EXECUTORS}")
 
 
-def bounded_map(executor: Executor, fn: Callable, items: Iterable, max_in_flight: int) -> Iterator:
-    """Submit ``fn(item)`` for every item with at most ``max_in_flight`` futures pending;
-    yield results as they complete (order not preserved)."""
-    pending: set[Future] = set()
-    for item in items:
-        pending.add(executor.submit(fn, item))
-        if len(pending) >= max_in_flight:
-            done, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for f in done:
-                yield f.result()
-    while pending:
-        done, pending = wait(pending, return_when=FIRST_COMPLETED)
-        for f in done:
-            yield f.result()
+@contextlib.contextmanager
+def _dask_executor(Client, LocalCluster, workers: int, scheduler: str | None) -> Iterator[Executor]:
+    """A Dask client's executor: on the cluster at ``scheduler``, else on a LocalCluster of
+    ``workers`` single-threaded worker processes (closed on the way out); every worker has
+    imported the stages before the first task (``import_stages``)."""
+    if scheduler:
+        client = Client(scheduler)
+        try:
+            client.run(import_stages)
+            yield client.get_executor(pure=False)
+        finally:
+            client.close()
+    else:
+        with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                          dashboard_address=None, silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
+            client.run(import_stages)
+            yield client.get_executor(pure=False)
+
+
+def executor_slots(ex: Executor, requested: int | None = None) -> int:
+    """How many tasks ``ex`` runs at once: a Dask client's worker threads (a cluster started
+    elsewhere, ``--scheduler``, has as many as its workers say, whatever ``--workers`` was),
+    a process pool's workers, 1 for the serial executor. The driver sizes its batches and
+    the tasks it keeps in flight from it."""
+    client = getattr(ex, "_client", None)  # distributed.cfexecutor.ClientExecutor
+    if client is not None:
+        n = sum(client.nthreads().values())
+        return n or requested or 1
+    if isinstance(ex, SerialExecutor):
+        return 1
+    return getattr(ex, "_max_workers", None) or requested or default_workers()
