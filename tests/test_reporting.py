@@ -271,9 +271,14 @@ def test_model_test_shows_full_scale_k_t_and_full_scale_imo_limits(real_ships, t
     stored = page_tables(_page(copy))
     check(stored)
     speed = "U of K′, T′ [m/s]"
-    assert speed not in tables["kt-table"][0]     # not stored yet: no column of blanks
-    assert [r.pop(speed) for r in stored["kt-table"]] == [""] * 3 + ["1.180"] * 3
-    assert stored["kt-table"] == tables["kt-table"]
+    # the identification stores the U of K', T' (kt_estimates.speed_mps: the trial's measured approach
+    # speed, docs/conventions.md §5): the column shows it; the copy's overwritten 1.18 shows through
+    assert all(r[speed] for r in tables["kt-table"] if r["K′ [-]"])
+    assert [r.pop(speed) for r in stored["kt-table"] if r["vessel"] == "model-k"] == ["1.180"] * 3
+    for r in tables["kt-table"]:
+        r.pop(speed)
+    assert [r for r in stored["kt-table"] if r["vessel"] == "model-k"] == \
+        [r for r in tables["kt-table"] if r["vessel"] == "model-k"]
 
 
 def test_a_fleet_of_full_scale_ships_shows_no_model_columns(sample_run):
