@@ -3,8 +3,8 @@ suite (a few hundred examples) and `make fuzz` (10^4 and more).
 
 Property: whatever the bytes, ``ingest_file`` returns an IngestResult or raises
 the project's TrialDataError; never another exception, never a hang; and the NMEA
-parser's direct path plus general path give what the general path alone gives
-(:func:`assert_same_parse`, issue #14).
+parser's direct path (compiled and NumPy) plus general path give what the general path
+alone gives (:func:`assert_same_paths`, issue #14).
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ from hypothesis import strategies as st
 
 from seatrial.errors import TrialDataError
 from seatrial.ingest import IngestResult, ingest_file
+from seatrial.ingest import nmea
 from seatrial.ingest.nmea import NmeaParse, general_parse, parse_nmea
 from seatrial.physics.zigzag import LinearNomoto
 from seatrial.sim.rawwriters import write_canonical_csv, write_nmea_bare, write_nmea_iso, write_nmea_tag
@@ -62,10 +63,25 @@ def assert_same_parse(a: NmeaParse, b: NmeaParse) -> None:
             np.testing.assert_array_equal(v, b.sentences[name][key], err_msg=f"{name}.{key}")
 
 
+def assert_same_paths(data: bytes) -> NmeaParse:
+    """The compiled common path, the NumPy common path (each with the general path for the
+    other lines) and the general path alone give the same parse; the two common paths leave
+    the same lines to the general path. Returns the default parse."""
+    ref = general_parse(data)
+    by_numpy = parse_nmea(data, compiled=False)
+    assert_same_parse(by_numpy, ref)
+    if not nmea.COMPILED:  # numba is a core dependency: its absence is a broken install
+        raise AssertionError(f"the compiled NMEA parser did not load: {nmea.COMPILED_ERROR}")
+    by_kernel = parse_nmea(data, compiled=True)
+    assert_same_parse(by_kernel, ref)
+    assert by_kernel.lines_general == by_numpy.lines_general
+    return by_kernel
+
+
 def check_ingest(data: bytes, suffix: str) -> None:
     """The fuzz property for one input."""
     if suffix != ".csv":
-        assert_same_parse(parse_nmea(data), general_parse(data))
+        assert_same_paths(data)
     with tempfile.TemporaryDirectory() as d:
         p = Path(d) / f"fuzz{suffix}"
         p.write_bytes(data)

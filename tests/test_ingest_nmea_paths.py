@@ -7,7 +7,9 @@ every line. The reference is the general path, itself checked field by field aga
 (tests/test_ingest_nmea.py): on every input here the two results are equal in every count,
 every array and every time, and the fleet formats never reach the general path. The fuzz
 targets (tests/fuzz_targets.py, tests/test_fuzz.py, `make fuzz`) check the same on random and
-mutated files.
+mutated files. The direct path has two implementations, a compiled one-pass kernel
+(seatrial.ingest._nmea_fast, numba) and the NumPy one (the fallback without numba):
+:func:`fuzz_targets.assert_same_paths` runs both on every input.
 """
 
 from __future__ import annotations
@@ -16,7 +18,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fuzz_targets import assert_same_parse
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from fuzz_targets import assert_same_parse, assert_same_paths
 from helpers import EPOCH_2026, checksum, nmea_lines, sentence, tag, zigzag
 
 from seatrial.ingest.nmea import NmeaParse, general_parse, parse_nmea
@@ -29,9 +33,8 @@ SAMPLE_NMEA = sorted(p for p in SAMPLE.rglob("*") if p.suffix in (".nmea", ".log
 
 
 def both(data: bytes) -> NmeaParse:
-    res = parse_nmea(data)
-    assert_same_parse(res, general_parse(data))
-    return res
+    """The compiled and the NumPy common paths and the general path: one result."""
+    return assert_same_paths(data)
 
 
 @pytest.fixture(scope="module")
@@ -145,5 +148,71 @@ def test_blocks_of_any_size_same_by_both_paths(monkeypatch, block, eol):
     ref = general_parse(data)
     monkeypatch.setattr(nmea, "BLOCK_BYTES", block)
     assert len(nmea._blocks(data)) > 3
-    assert_same_parse(parse_nmea(data), ref)
-    assert_same_parse(parse_nmea(data[:-7]), general_parse(data[:-7]))  # a cut last line
+    for compiled in (False, True):
+        assert_same_parse(parse_nmea(data, compiled=compiled), ref)
+        assert_same_parse(parse_nmea(data[:-7], compiled=compiled), general_parse(data[:-7]))  # a cut last line
+
+
+def test_compiled_kernel_loads_and_is_the_default(rec, tmp_path):
+    """numba is a core dependency: the kernel compiles (or loads from numba's cache) at import,
+    and parse_nmea uses it unless told otherwise (before issue #14 item 2 there was no kernel)."""
+    import seatrial.ingest.nmea as nmea
+
+    assert nmea.COMPILED, nmea.COMPILED_ERROR
+    data = write_nmea_tag(tmp_path / "x.nmea", rec).read_bytes()
+    buf = np.frombuffer(data + bytes(32), dtype=np.uint8)
+    out = nmea._fast.common_scan(buf, len(data), nmea._POW10_F, nmea._KERNEL_CODES, nmea._KERNEL_NUM_J,
+                                 nmea._KERNEL_LET_J)
+    nl = out[0]
+    assert nl == len(data.splitlines()) and not out[3][:nl].any() and out[4][:nl].all()
+
+
+def test_without_numba_the_numpy_path_runs(tmp_path, rec):
+    """SEATRIAL_NMEA_NUMPY=1 (as an install without numba): the NumPy common path, the same result."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    path = write_nmea_tag(tmp_path / "x.nmea", rec)
+    code = ("import json, sys; from seatrial.ingest import nmea; r = nmea.parse_nmea(open(sys.argv[1], 'rb').read()); "
+            "print(json.dumps([nmea.COMPILED, nmea.COMPILED_ERROR, r.lines_total, r.lines_general, "
+            "float(r.sentences['HDT']['heading_deg'].sum())]))")
+    env = dict(os.environ, SEATRIAL_NMEA_NUMPY="1")
+    done = subprocess.run([sys.executable, "-c", code, str(path)], env=env, capture_output=True, text=True,
+                          check=True)
+    compiled, why, total, general, hsum = json.loads(done.stdout)
+    ref = general_parse(path.read_bytes())
+    assert not compiled and "SEATRIAL_NMEA_NUMPY" in why
+    assert (total, general) == (ref.lines_total, 0)
+    assert hsum == float(ref.sentences["HDT"]["heading_deg"].sum())
+
+
+_NUMBER_TEXT = st.one_of(
+    st.floats(allow_nan=False, allow_infinity=False, width=64).map(repr),
+    st.integers(0, 9).flatmap(lambda p: st.decimals(-1e9, 1e9, allow_nan=False, allow_infinity=False,
+                                                    places=p)).map(str),
+    st.text(alphabet="0123456789.+-e ", max_size=18))
+
+
+@settings(max_examples=400, deadline=None, derandomize=True)
+@given(_NUMBER_TEXT)
+def test_kernel_decimal_equals_python_float(text):
+    """The kernel's number decoder against Python's float(): the same value bit for bit on every
+    text of the NMEA syntax (sign, 1-15 digits, at most one dot), NaN on every other text, and
+    the same as nmea.parse_decimal (the NumPy decoder)."""
+    import seatrial.ingest.nmea as nmea
+
+    raw = text.encode()
+    buf = np.frombuffer(b"," + raw + b"," + bytes(32), dtype=np.uint8)
+    got = nmea._fast._decimal(buf, 1, 1 + len(raw), nmea._POW10_F)
+    body = text[1:] if text[:1] in "+-" else text
+    syntax = (body != "" and set(body) <= set("0123456789.") and body.count(".") <= 1
+              and 1 <= sum(ch.isdigit() for ch in body) <= 15)
+    if syntax:
+        want = float(text)
+        assert got == want and np.signbit(got) == np.signbit(want), (text, got, want)
+    else:
+        assert np.isnan(got), (text, got)
+    ref = nmea.parse_decimal(buf, np.array([1]), np.array([1 + len(raw)]))[0]
+    assert got == ref or (np.isnan(got) and np.isnan(ref)), (text, got, ref)

@@ -42,6 +42,7 @@ dropped and counted.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -518,7 +519,7 @@ class _PrefixXor:
 
 # ----------------------------------------------------------------------------- the parser
 
-def parse_nmea(data: bytes) -> NmeaParse:
+def parse_nmea(data: bytes, compiled: bool | None = None) -> NmeaParse:
     """Parse the bytes of an NMEA 0183 log (see the module docstring).
 
     Returns an :class:`NmeaParse` with per-sentence arrays and line counts; the
@@ -530,8 +531,15 @@ def parse_nmea(data: bytes) -> NmeaParse:
     ``$`` or ``*``, a tab, a cut line) are parsed by :func:`_general_lines` on a
     buffer of those lines alone. Both give the same per-line arrays (tests/test_ingest_nmea.py
     checks the two on every test input).
+
+    ``compiled``: the common path by the numba kernel (:mod:`seatrial.ingest._nmea_fast`,
+    True) or by NumPy (False); None (default): the kernel when numba could be imported.
     """
-    blocks = [_block_lines(data[a:b]) for a, b in _blocks(data)]
+    if compiled is None:
+        compiled = COMPILED
+    elif compiled and not COMPILED:
+        raise RuntimeError(f"the compiled NMEA parser is not available: {COMPILED_ERROR}")
+    blocks = [_block_lines(data[a:b], compiled) for a, b in _blocks(data)]
     if not blocks:
         return general_parse(data)
     lines = blocks[0] if len(blocks) == 1 else _Lines.concat(blocks)
@@ -561,10 +569,11 @@ def _blocks(data: bytes) -> list[tuple[int, int]]:
     return out
 
 
-def _block_lines(data: bytes) -> _Lines:
-    """The per-line arrays of a block: its common lines by :func:`_common_lines`, the others
-    by :func:`_general_lines` on a buffer of those lines alone."""
-    fast = _common_lines(data)
+def _block_lines(data: bytes, compiled: bool) -> _Lines:
+    """The per-line arrays of a block: its common lines by :func:`_common_lines_compiled`
+    (``compiled``) or :func:`_common_lines`, the others by :func:`_general_lines` on a buffer
+    of those lines alone."""
+    fast = _common_lines_compiled(data) if compiled else _common_lines(data)
     if fast is None:
         lines = _general_lines(data)
         lines.lines_general = lines.nlines
@@ -709,6 +718,23 @@ def _common_lines(data: bytes) -> tuple[_Lines, np.ndarray, np.ndarray, np.ndarr
         else:
             out.let[r, col] = np.where(b > a, buf[np.minimum(a, n)], 0)
     return out, np.flatnonzero(is_odd), starts, ends
+
+
+def _common_lines_compiled(data: bytes) -> tuple[_Lines, np.ndarray, np.ndarray, np.ndarray] | None:
+    """:func:`_common_lines` by the compiled one-pass kernel (:func:`._nmea_fast.common_scan`):
+    the same lines, odd lines and arrays; the ISO stamps it locates are decoded here."""
+    n = len(data)
+    buf = np.frombuffer(data + bytes(32), dtype=np.uint8)
+    (nl, starts, ends, odd, chk, tcode, tag_row, iso_row, line_time, num, let, iso_a,
+     iso_b) = _fast.common_scan(buf, n, _POW10_F, _KERNEL_CODES, _KERNEL_NUM_J, _KERNEL_LET_J)
+    if nl == 0:
+        return None
+    out = _Lines(nl, data[-1] not in (_NL, _CR), chk[:nl], tcode[:nl], tag_row[:nl], iso_row[:nl],
+                 line_time[:nl], num[:nl], let[:nl])
+    iso = np.flatnonzero(out.iso_row)
+    if iso.size:
+        out.line_time[iso] = _iso_seconds(buf, iso_a[iso], iso_b[iso])
+    return out, np.flatnonzero(odd[:nl]), starts[:nl], ends[:nl]
 
 
 def _segment_xor(buf: np.ndarray, n: int, a: np.ndarray, b: np.ndarray, ta: np.ndarray, tb: np.ndarray,
@@ -1063,3 +1089,28 @@ def nmea_checksum(body: str) -> str:
     for ch in body.encode("ascii"):
         x ^= ch
     return f"{x:02X}"
+
+
+# the tables of the compiled kernel: the codes of SENTENCES, the field read into each column
+_KERNEL_CODES = np.array([_CODES[name] for name in SENTENCES], dtype=np.int64)
+_KERNEL_NUM_J = np.zeros((len(SENTENCES), _NUM_SLOTS), dtype=np.int64)
+_KERNEL_LET_J = np.zeros((len(SENTENCES), _LET_SLOTS), dtype=np.int64)
+for (_name, _j), _slot in _NUM_SLOT.items():
+    _KERNEL_NUM_J[_TYPE_INDEX[_name], _slot] = _j
+for (_name, _j), _slot in _LET_SLOT.items():
+    _KERNEL_LET_J[_TYPE_INDEX[_name], _slot] = _j
+
+# The compiled common path: numba compiles (or loads from its cache) the kernel here, once per
+# process (the executor's workers import the stages at start), so no trial pays for it. Without
+# numba, or with SEATRIAL_NMEA_NUMPY=1, the NumPy common path runs (the same results).
+COMPILED_ERROR: str | None = None
+if os.environ.get("SEATRIAL_NMEA_NUMPY", "") not in ("", "0"):
+    COMPILED_ERROR = "SEATRIAL_NMEA_NUMPY is set"
+else:
+    try:
+        from seatrial.ingest import _nmea_fast as _fast
+
+        _fast.warm_up(_POW10_F, _KERNEL_CODES, _KERNEL_NUM_J, _KERNEL_LET_J)
+    except Exception as exc:  # no numba, or it cannot compile here: the NumPy path
+        COMPILED_ERROR = f"{type(exc).__name__}: {exc}"
+COMPILED = COMPILED_ERROR is None

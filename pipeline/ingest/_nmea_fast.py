@@ -1,0 +1,238 @@
+"""The NMEA parser's common path compiled with numba (issue #14 item 2).
+
+:func:`common_scan` is one pass over the bytes of a block, line by line: it finds
+the line ends (CR, LF, any mix), the one ``$``/``!`` of the line and the commas of
+the sentence, XORs the sentence and the TAG block as it goes (both checksums), and
+writes the sentence type and the numeric and letter fields that
+:mod:`seatrial.ingest.nmea` uses into preallocated per-line arrays. It reproduces
+``nmea._common_lines`` (the NumPy version, kept as the fallback when numba cannot
+be imported) exactly: the same lines are left to the general path ("odd": not
+exactly one ``$``/``!``, or a TAG block other than ``\\c:<number>*hh\\`` right before
+the ``$``), the same checksum verdicts, the same numbers (:func:`_decimal` equals
+``float(text)`` bit for bit, like ``nmea.parse_decimal``). ISO prefixes are only
+located here (their bounds after the blanks are trimmed); ``nmea._iso_seconds``
+decodes them.
+
+Compiled with ``cache=True``: the machine code is written next to this file
+(``__pycache__``) or, when that folder is read-only (an installed wheel), under the
+user's cache folder (numba's own fallback, ``numba.core.caching._UserWideCacheLocator``);
+``NUMBA_CACHE_DIR`` overrides both. :func:`warm_up` compiles (or loads) the kernel once,
+at import of :mod:`seatrial.ingest.nmea`, so no trial pays for it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+# 1 for the bytes the line scan stops at (LF, CR, "$", "!", ","), 0 for the others
+_CLASS = np.zeros(256, dtype=np.uint8)
+_CLASS[[10, 13, 36, 33, 44]] = 1
+
+
+@njit(cache=True, nogil=True)
+def _hex(c):
+    if 48 <= c <= 57:
+        return c - 48
+    if 65 <= c <= 70:
+        return c - 55
+    if 97 <= c <= 102:
+        return c - 87
+    return -1
+
+
+@njit(cache=True, nogil=True)
+def _hex2(buf, at):
+    """Value of the hex digits ``buf[at]``, ``buf[at + 1]`` (-1 when either is no hex digit)."""
+    hi = _hex(buf[at])
+    lo = _hex(buf[at + 1])
+    if hi < 0 or lo < 0:
+        return -1
+    return hi * 16 + lo
+
+
+@njit(cache=True, nogil=True)
+def _decimal(buf, a, b, pow10):
+    """``float(buf[a:b])`` for the NMEA number syntax, NaN when empty or not a number.
+
+    An optional sign, then digits with at most one dot, 1 to 15 digits (nmea.parse_decimal's
+    rule); the integer mantissa (exact below 10**15 < 2**53) divided by an exact power of ten
+    is the correctly rounded value, as ``float(text)``.
+    """
+    if b <= a:
+        return np.nan
+    neg = False
+    c = buf[a]
+    if c == 45 or c == 43:
+        neg = c == 45
+        a += 1
+        if b <= a:
+            return np.nan
+    mant = 0
+    ndig = 0
+    dot = -1
+    for k in range(a, b):
+        c = buf[k]
+        if 48 <= c <= 57:
+            mant = mant * 10 + (c - 48)
+            ndig += 1
+            if ndig > 15:
+                return np.nan
+        elif c == 46 and dot < 0:
+            dot = k
+        else:
+            return np.nan
+    if ndig == 0:
+        return np.nan
+    nfrac = b - 1 - dot if dot >= 0 else 0
+    v = mant / pow10[nfrac]
+    return -v if neg else v
+
+
+@njit(cache=True, nogil=True)
+def common_scan(buf, n, pow10, codes, num_j, let_j):
+    """Per-line arrays of the block ``buf[:n]`` (``buf`` has at least 32 zero bytes after ``n``).
+
+    ``codes[k]``: the 3-letter code of sentence type k (``nmea._CODES`` in SENTENCES order);
+    ``num_j[k, slot]`` / ``let_j[k, slot]``: the field (1-based after the address) read into
+    that column of ``num`` / ``let`` (0: none). Returns (nlines, starts, ends, odd, checksum_ok,
+    tcode, tag_row, iso_row, line_time, num, let, iso_a, iso_b), arrays of the non-empty lines
+    (only the first nlines entries are used); ``iso_a``/``iso_b``: bounds of the ISO stamp of an
+    ``iso_row`` line.
+    """
+    cap = 1
+    for i in range(n):
+        c = buf[i]
+        if c == 10 or c == 13:
+            cap += 1
+    starts = np.empty(cap, np.int64)
+    ends = np.empty(cap, np.int64)
+    odd = np.zeros(cap, np.bool_)
+    chk_ok = np.zeros(cap, np.bool_)
+    tcode = np.full(cap, -1, np.int8)
+    tag_row = np.zeros(cap, np.bool_)
+    iso_row = np.zeros(cap, np.bool_)
+    line_time = np.full(cap, np.nan)
+    num = np.full((cap, num_j.shape[1]), np.nan)
+    let = np.zeros((cap, let_j.shape[1]), np.uint8)
+    iso_a = np.zeros(cap, np.int64)
+    iso_b = np.zeros(cap, np.int64)
+    ntypes = codes.shape[0]
+    commas = np.empty(12, np.int64)
+    li = 0
+    i = 0
+    while i < n:
+        s = i
+        x = 0  # XOR of the bytes since the line start, then since the "$"
+        pre = 0  # XOR of the bytes before the "$"
+        ndollar = 0
+        sidx = -1
+        ncomma = 0
+        while i < n:
+            c = buf[i]
+            if _CLASS[c] == 0:  # most bytes: no line end, "$", "!" or ","
+                x ^= c
+                i += 1
+                continue
+            if c == 10 or c == 13:
+                break
+            if c == 36 or c == 33:
+                ndollar += 1
+                if ndollar == 1:
+                    sidx = i
+                    pre = x
+                    x = 0
+                    i += 1
+                    continue
+            elif c == 44 and ndollar == 1 and ncomma < 12:
+                commas[ncomma] = i
+                ncomma += 1
+            x ^= c
+            i += 1
+        e = i
+        i += 1  # past the line end
+        if e == s:
+            continue  # blank line (or the LF of a CRLF)
+        k = li
+        li += 1
+        starts[k] = s
+        ends[k] = e
+        if ndollar != 1:
+            odd[k] = True
+            continue
+        tagged = buf[s] == 92
+        tval = np.nan
+        if tagged:
+            tstar = sidx - 4
+            if not (tstar > s + 3 and buf[sidx - 1] == 92 and buf[tstar] == 42
+                    and buf[s + 1] == 99 and buf[s + 2] == 58):
+                odd[k] = True
+                continue
+            tval = _decimal(buf, s + 3, tstar, pow10)
+            if not np.isfinite(tval):
+                odd[k] = True
+                continue
+            if tval > 1e11:  # unix milliseconds
+                tval = tval / 1000.0
+        star = e - 3
+        chk = star > sidx and buf[star] == 42
+        if chk:
+            # x: XOR of buf[sidx + 1 : e]; take out "*hh"
+            sent = x ^ buf[star] ^ buf[star + 1] ^ buf[star + 2]
+            chk = sent == _hex2(buf, star + 1)
+        if chk and tagged:
+            # pre: XOR of buf[s : sidx]; the TAG checksum covers buf[s + 1 : sidx - 4]
+            tsum = pre ^ buf[s] ^ buf[sidx - 4] ^ buf[sidx - 3] ^ buf[sidx - 2] ^ buf[sidx - 1]
+            chk = tsum == _hex2(buf, sidx - 3)
+        chk_ok[k] = chk
+        if not chk:
+            continue
+        if not (buf[sidx + 6] == 44 or star == sidx + 6):
+            continue  # no 5-letter address: counted as checksum-valid, of no used type
+        if tagged:
+            line_time[k] = tval
+            tag_row[k] = True
+        elif sidx > s:
+            a = s
+            b = sidx
+            for _ in range(4):  # the blanks between the stamp and the sentence
+                if b > a and (buf[b - 1] == 32 or buf[b - 1] == 9):
+                    b -= 1
+            iso_row[k] = True
+            iso_a[k] = a
+            iso_b[k] = b
+        code = (np.int64(buf[sidx + 3]) << 16) | (np.int64(buf[sidx + 4]) << 8) | np.int64(buf[sidx + 5])
+        t = -1
+        for q in range(ntypes):
+            if codes[q] == code:
+                t = q
+                break
+        if t < 0:
+            continue
+        tcode[k] = t
+        # the commas of the sentence before the "*" (comma 1 ends the address)
+        nc = 0
+        while nc < ncomma and commas[nc] < star:
+            nc += 1
+        for slot in range(num_j.shape[1]):
+            j = num_j[t, slot]
+            if j > 0 and j <= nc:
+                fa = commas[j - 1] + 1
+                fb = commas[j] if j < nc else star
+                num[k, slot] = _decimal(buf, fa, fb, pow10)
+        for slot in range(let_j.shape[1]):
+            j = let_j[t, slot]
+            if j > 0 and j <= nc:
+                fa = commas[j - 1] + 1
+                fb = commas[j] if j < nc else star
+                if fb > fa:
+                    let[k, slot] = buf[fa]
+    return (li, starts, ends, odd, chk_ok, tcode, tag_row, iso_row, line_time, num, let, iso_a, iso_b)
+
+
+def warm_up(pow10, codes, num_j, let_j) -> None:
+    """Compile (or load from the cache) :func:`common_scan` on a two-line block."""
+    data = b"\\c:1772445600000*00\\$HEHDT,1.0,T*00\r\n2026-03-02T10:00:00Z $GPRMC,1,A*00\n"
+    buf = np.frombuffer(data + bytes(32), dtype=np.uint8)
+    common_scan(buf, len(data), pow10, codes, num_j, let_j)
