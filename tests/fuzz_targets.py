@@ -66,7 +66,9 @@ def assert_same_parse(a: NmeaParse, b: NmeaParse) -> None:
 def assert_same_paths(data: bytes) -> NmeaParse:
     """The compiled common path, the NumPy common path (each with the general path for the
     other lines) and the general path alone give the same parse; the two common paths leave
-    the same lines to the general path. Returns the default parse."""
+    the same lines to the general path (in a text of one block: the rule "more than half of
+    the lines of other shapes: the general path for all" is applied per block). Returns the
+    compiled parse."""
     ref = general_parse(data)
     by_numpy = parse_nmea(data, compiled=False)
     assert_same_parse(by_numpy, ref)
@@ -74,7 +76,8 @@ def assert_same_paths(data: bytes) -> NmeaParse:
         raise AssertionError(f"the compiled NMEA parser did not load: {nmea.COMPILED_ERROR}")
     by_kernel = parse_nmea(data, compiled=True)
     assert_same_parse(by_kernel, ref)
-    assert by_kernel.lines_general == by_numpy.lines_general
+    if len(nmea._blocks(data)) == 1:  # (the kernel takes the whole text, NumPy blocks of BLOCK_BYTES)
+        assert by_kernel.lines_general == by_numpy.lines_general
     return by_kernel
 
 

@@ -92,19 +92,18 @@ def _decimal(buf, a, b, pow10):
 
 @njit(cache=True, nogil=True)
 def common_scan(buf, n, pow10, codes, num_j, let_j):
-    """Per-line arrays of the block ``buf[:n]`` (``buf`` has at least 32 zero bytes after ``n``).
+    """Per-line arrays of the text ``buf[:n]`` (no byte at or after ``n`` is read).
 
     ``codes[k]``: the 3-letter code of sentence type k (``nmea._CODES`` in SENTENCES order);
     ``num_j[k, slot]`` / ``let_j[k, slot]``: the field (1-based after the address) read into
-    that column of ``num`` / ``let`` (0: none). Returns (nlines, starts, ends, odd, checksum_ok,
-    tcode, tag_row, iso_row, line_time, num, let, iso_a, iso_b), arrays of the non-empty lines
-    (only the first nlines entries are used); ``iso_a``/``iso_b``: bounds of the ISO stamp of an
-    ``iso_row`` line.
+    that row of ``num`` / ``let`` (0: none; one row per column of nmea._Lines). Returns (nlines, starts, ends, odd, checksum_ok,
+    tcode, tag_row, iso_row, line_time, num, let, iso_b), arrays of the non-empty lines (only the
+    first nlines entries are used); the ISO stamp of an ``iso_row`` line is ``buf[start:iso_b]``.
     """
-    cap = 1
+    cap = 1  # line ends, a CRLF counted once
     for i in range(n):
         c = buf[i]
-        if c == 10 or c == 13:
+        if c == 10 or (c == 13 and (i + 1 == n or buf[i + 1] != 10)):
             cap += 1
     starts = np.empty(cap, np.int64)
     ends = np.empty(cap, np.int64)
@@ -114,12 +113,12 @@ def common_scan(buf, n, pow10, codes, num_j, let_j):
     tag_row = np.zeros(cap, np.bool_)
     iso_row = np.zeros(cap, np.bool_)
     line_time = np.full(cap, np.nan)
-    num = np.full((cap, num_j.shape[1]), np.nan)
-    let = np.zeros((cap, let_j.shape[1]), np.uint8)
-    iso_a = np.zeros(cap, np.int64)
+    num = np.full((num_j.shape[1], cap), np.nan)  # one row per column: nmea._finish gathers rows
+    let = np.zeros((let_j.shape[1], cap), np.uint8)
     iso_b = np.zeros(cap, np.int64)
     ntypes = codes.shape[0]
     commas = np.empty(12, np.int64)
+    prev_at, prev_len, prev_val = 0, -1, np.nan  # the last TAG time decoded
     li = 0
     i = 0
     while i < n:
@@ -169,12 +168,25 @@ def common_scan(buf, n, pow10, codes, num_j, let_j):
                     and buf[s + 1] == 99 and buf[s + 2] == 58):
                 odd[k] = True
                 continue
-            tval = _decimal(buf, s + 3, tstar, pow10)
+            # the lines of one sample carry the same stamp: a text equal to the previous
+            # stamp's takes its value (the compare is cheaper than the decode)
+            tlen = tstar - s - 3
+            same = tlen == prev_len
+            if same:
+                for q in range(tlen):
+                    if buf[s + 3 + q] != buf[prev_at + q]:
+                        same = False
+                        break
+            if same:
+                tval = prev_val
+            else:
+                tval = _decimal(buf, s + 3, tstar, pow10)
+                if tval > 1e11:  # unix milliseconds
+                    tval = tval / 1000.0
+                prev_at, prev_len, prev_val = s + 3, tlen, tval
             if not np.isfinite(tval):
                 odd[k] = True
                 continue
-            if tval > 1e11:  # unix milliseconds
-                tval = tval / 1000.0
         star = e - 3
         chk = star > sidx and buf[star] == 42
         if chk:
@@ -188,7 +200,7 @@ def common_scan(buf, n, pow10, codes, num_j, let_j):
         chk_ok[k] = chk
         if not chk:
             continue
-        if not (buf[sidx + 6] == 44 or star == sidx + 6):
+        if not ((sidx + 6 < n and buf[sidx + 6] == 44) or star == sidx + 6):
             continue  # no 5-letter address: counted as checksum-valid, of no used type
         if tagged:
             line_time[k] = tval
@@ -200,7 +212,6 @@ def common_scan(buf, n, pow10, codes, num_j, let_j):
                 if b > a and (buf[b - 1] == 32 or buf[b - 1] == 9):
                     b -= 1
             iso_row[k] = True
-            iso_a[k] = a
             iso_b[k] = b
         code = (np.int64(buf[sidx + 3]) << 16) | (np.int64(buf[sidx + 4]) << 8) | np.int64(buf[sidx + 5])
         t = -1
@@ -220,19 +231,18 @@ def common_scan(buf, n, pow10, codes, num_j, let_j):
             if j > 0 and j <= nc:
                 fa = commas[j - 1] + 1
                 fb = commas[j] if j < nc else star
-                num[k, slot] = _decimal(buf, fa, fb, pow10)
+                num[slot, k] = _decimal(buf, fa, fb, pow10)
         for slot in range(let_j.shape[1]):
             j = let_j[t, slot]
             if j > 0 and j <= nc:
                 fa = commas[j - 1] + 1
                 fb = commas[j] if j < nc else star
                 if fb > fa:
-                    let[k, slot] = buf[fa]
-    return (li, starts, ends, odd, chk_ok, tcode, tag_row, iso_row, line_time, num, let, iso_a, iso_b)
+                    let[slot, k] = buf[fa]
+    return li, starts, ends, odd, chk_ok, tcode, tag_row, iso_row, line_time, num, let, iso_b
 
 
 def warm_up(pow10, codes, num_j, let_j) -> None:
     """Compile (or load from the cache) :func:`common_scan` on a two-line block."""
     data = b"\\c:1772445600000*00\\$HEHDT,1.0,T*00\r\n2026-03-02T10:00:00Z $GPRMC,1,A*00\n"
-    buf = np.frombuffer(data + bytes(32), dtype=np.uint8)
-    common_scan(buf, len(data), pow10, codes, num_j, let_j)
+    common_scan(np.frombuffer(data, dtype=np.uint8), len(data), pow10, codes, num_j, let_j)

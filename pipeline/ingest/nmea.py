@@ -539,7 +539,16 @@ def parse_nmea(data: bytes, compiled: bool | None = None) -> NmeaParse:
         compiled = COMPILED
     elif compiled and not COMPILED:
         raise RuntimeError(f"the compiled NMEA parser is not available: {COMPILED_ERROR}")
-    blocks = [_block_lines(data[a:b], compiled) for a, b in _blocks(data)]
+    if compiled:
+        fast = _common_lines_compiled(data)
+        if fast is not None:
+            lines = _with_general(data, *fast)
+            if lines is not None:
+                res = _finish(lines)
+                res.lines_general = lines.lines_general
+                return res
+        # more than half of the lines of other shapes (or no line): the NumPy blocks
+    blocks = [_block_lines(data[a:b]) for a, b in _blocks(data)]
     if not blocks:
         return general_parse(data)
     lines = blocks[0] if len(blocks) == 1 else _Lines.concat(blocks)
@@ -569,21 +578,29 @@ def _blocks(data: bytes) -> list[tuple[int, int]]:
     return out
 
 
-def _block_lines(data: bytes, compiled: bool) -> _Lines:
-    """The per-line arrays of a block: its common lines by :func:`_common_lines_compiled`
-    (``compiled``) or :func:`_common_lines`, the others by :func:`_general_lines` on a buffer
-    of those lines alone."""
-    fast = _common_lines_compiled(data) if compiled else _common_lines(data)
+def _block_lines(data: bytes) -> _Lines:
+    """The per-line arrays of a block: its common lines by :func:`_common_lines`, the others
+    by :func:`_general_lines` on a buffer of those lines alone."""
+    fast = _common_lines(data)
     if fast is None:
         lines = _general_lines(data)
         lines.lines_general = lines.nlines
         return lines
-    lines, odd, starts, ends = fast
+    lines = _with_general(data, *fast)
+    if lines is None:  # mostly other shapes: the general path on the whole block
+        lines = _general_lines(data)
+        lines.lines_general = lines.nlines
+    return lines
+
+
+def _with_general(data: bytes, lines: _Lines, odd: np.ndarray, starts: np.ndarray,
+                  ends: np.ndarray) -> _Lines | None:
+    """``lines`` with its ``odd`` lines parsed by :func:`_general_lines` on a buffer of those
+    lines alone; None when more than half of the lines are odd (the general path on the whole
+    text is then the cheaper one)."""
     if odd.size:
-        if odd.size > lines.nlines // 2:  # mostly other shapes: the general path on the whole block
-            lines = _general_lines(data)
-            lines.lines_general = lines.nlines
-            return lines
+        if odd.size > lines.nlines // 2:
+            return None
         last_open = lines.unterminated_last and odd[-1] == lines.nlines - 1
         sub = b"\n".join([data[a:b] for a, b in zip(starts[odd].tolist(), ends[odd].tolist())])
         rest = _general_lines(sub if last_open else sub + b"\n")
@@ -724,16 +741,17 @@ def _common_lines_compiled(data: bytes) -> tuple[_Lines, np.ndarray, np.ndarray,
     """:func:`_common_lines` by the compiled one-pass kernel (:func:`._nmea_fast.common_scan`):
     the same lines, odd lines and arrays; the ISO stamps it locates are decoded here."""
     n = len(data)
-    buf = np.frombuffer(data + bytes(32), dtype=np.uint8)
-    (nl, starts, ends, odd, chk, tcode, tag_row, iso_row, line_time, num, let, iso_a,
+    buf = np.frombuffer(data, dtype=np.uint8)  # the kernel reads nothing past the end
+    (nl, starts, ends, odd, chk, tcode, tag_row, iso_row, line_time, num, let,
      iso_b) = _fast.common_scan(buf, n, _POW10_F, _KERNEL_CODES, _KERNEL_NUM_J, _KERNEL_LET_J)
     if nl == 0:
         return None
     out = _Lines(nl, data[-1] not in (_NL, _CR), chk[:nl], tcode[:nl], tag_row[:nl], iso_row[:nl],
-                 line_time[:nl], num[:nl], let[:nl])
+                 line_time[:nl], num[:, :nl].T, let[:, :nl].T)
     iso = np.flatnonzero(out.iso_row)
-    if iso.size:
-        out.line_time[iso] = _iso_seconds(buf, iso_a[iso], iso_b[iso])
+    if iso.size:  # with the NumPy path's zeros after the end (the stamp decoder reads 40 bytes)
+        out.line_time[iso] = _iso_seconds(np.frombuffer(data + bytes(32), dtype=np.uint8), starts[iso],
+                                          iso_b[iso])
     return out, np.flatnonzero(odd[:nl]), starts[:nl], ends[:nl]
 
 
@@ -931,15 +949,18 @@ def _finish(lines: _Lines) -> NmeaParse:
     bounds = np.searchsorted(lines.tcode[order], np.arange(-1, len(SENTENCES) + 1))
     type_rows = {name: order[bounds[k + 1]:bounds[k + 2]] for k, name in enumerate(SENTENCES)}
 
+    # a 1-D gather per field (2-D fancy indexing is slower); contiguous rows from the kernel
+    num_cols = lines.num.T
+    let_cols = lines.let.T
     sentences: dict[str, dict[str, np.ndarray]] = {}
     for name in _CODES:
         rows = type_rows[name]
 
         def num(j, name=name, rows=rows):
-            return lines.num[rows, _NUM_SLOT[(name, j)]]
+            return num_cols[_NUM_SLOT[(name, j)]].take(rows)
 
         def letter(j, name=name, rows=rows):
-            return lines.let[rows, _LET_SLOT[(name, j)]]
+            return let_cols[_LET_SLOT[(name, j)]].take(rows)
 
         d: dict[str, np.ndarray] = {"line": rows, "time_s": line_time[rows]}
         if name in ("HDT", "THS"):
