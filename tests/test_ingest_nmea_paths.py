@@ -97,6 +97,16 @@ def _odd_lines() -> list[str]:
         "$HEHD,1.0,T*" + checksum("HEHD,1.0,T"),  # a 4-letter address
         "$HEHDT,1*2,T*" + checksum("HEHDT,1*2,T"),  # a * inside
         "\\c:1772445600.5*" + checksum("c:1772445600.5") + "\\$AGRSA,-3.5,A,,V*" + checksum("AGRSA,-3.5,A,,V"),
+        # the edges of the kernel's one-go TAG read (digits only, 1 to 15 of them, "*hh\\$")
+        "\\c:1772445600000123*" + checksum("c:1772445600000123") + "\\$" + body + "*" + cs,  # 16 digits
+        "\\c:177244560000012*" + checksum("c:177244560000012") + "\\$" + body + "*" + cs,  # 15 digits
+        "\\c:*" + checksum("c:") + "\\$" + body + "*" + cs,  # no digit
+        "\\c:-1772445600*" + checksum("c:-1772445600") + "\\$" + body + "*" + cs,  # a sign
+        "\\c:1772445600*" + checksum("c:1772445600").lower() + "\\$" + body + "*" + cs,  # lower-case hex
+        "\\c:1772445600*" + checksum("c:1772445600") + "\\$" + body + "$*" + cs,  # a second $
+        "\\c:1772445600*" + checksum("c:1772445600") + "\\!" + body + "*" + cs,  # "!" for "$"
+        "\\c:1772445600*" + checksum("c:1772445600")[0],  # cut in the TAG checksum
+        "\\c:1772445600*" + checksum("c:1772445600") + "\\",  # cut before the sentence
     ]
 
 

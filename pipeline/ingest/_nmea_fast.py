@@ -118,7 +118,6 @@ def common_scan(buf, n, pow10, codes, num_j, let_j):
     iso_b = np.zeros(cap, np.int64)
     ntypes = codes.shape[0]
     commas = np.empty(12, np.int64)
-    prev_at, prev_len, prev_val = 0, -1, np.nan  # the last TAG time decoded
     li = 0
     i = 0
     while i < n:
@@ -128,6 +127,31 @@ def common_scan(buf, n, pow10, codes, num_j, let_j):
         ndollar = 0
         sidx = -1
         ncomma = 0
+        fused = False  # the TAG block "\c:<digits>*hh\" read, decoded and summed in one go
+        tval = np.nan
+        tag_ok = False
+        if i + 2 < n and buf[i] == 92 and buf[i + 1] == 99 and buf[i + 2] == 58:
+            q = i + 3
+            v = 0
+            tx = 99 ^ 58  # XOR of "c:" and the digits (the TAG checksum's text)
+            while q < n:
+                c = buf[q]
+                if c < 48 or c > 57:
+                    break
+                v = v * 10 + (c - 48)
+                tx ^= c
+                q += 1
+            nd = q - i - 3
+            if (1 <= nd <= 15 and q + 4 < n and buf[q] == 42 and buf[q + 3] == 92 and buf[q + 4] == 36
+                    and _hex2(buf, q + 1) >= 0):
+                fused = True
+                tval = float(v)  # exact: v < 10**15 (as _decimal of the digits)
+                if tval > 1e11:  # unix milliseconds
+                    tval = tval / 1000.0
+                tag_ok = tx == _hex2(buf, q + 1)
+                sidx = q + 4
+                ndollar = 1
+                i = sidx + 1  # the generic scan goes on after the "$"
         while i < n:
             c = buf[i]
             if _CLASS[c] == 0:  # most bytes: no line end, "$", "!" or ","
@@ -161,29 +185,15 @@ def common_scan(buf, n, pow10, codes, num_j, let_j):
             odd[k] = True
             continue
         tagged = buf[s] == 92
-        tval = np.nan
-        if tagged:
+        if tagged and not fused:
             tstar = sidx - 4
             if not (tstar > s + 3 and buf[sidx - 1] == 92 and buf[tstar] == 42
                     and buf[s + 1] == 99 and buf[s + 2] == 58):
                 odd[k] = True
                 continue
-            # the lines of one sample carry the same stamp: a text equal to the previous
-            # stamp's takes its value (the compare is cheaper than the decode)
-            tlen = tstar - s - 3
-            same = tlen == prev_len
-            if same:
-                for q in range(tlen):
-                    if buf[s + 3 + q] != buf[prev_at + q]:
-                        same = False
-                        break
-            if same:
-                tval = prev_val
-            else:
-                tval = _decimal(buf, s + 3, tstar, pow10)
-                if tval > 1e11:  # unix milliseconds
-                    tval = tval / 1000.0
-                prev_at, prev_len, prev_val = s + 3, tlen, tval
+            tval = _decimal(buf, s + 3, tstar, pow10)
+            if tval > 1e11:  # unix milliseconds
+                tval = tval / 1000.0
             if not np.isfinite(tval):
                 odd[k] = True
                 continue
@@ -193,7 +203,9 @@ def common_scan(buf, n, pow10, codes, num_j, let_j):
             # x: XOR of buf[sidx + 1 : e]; take out "*hh"
             sent = x ^ buf[star] ^ buf[star + 1] ^ buf[star + 2]
             chk = sent == _hex2(buf, star + 1)
-        if chk and tagged:
+        if chk and fused:
+            chk = tag_ok
+        elif chk and tagged:
             # pre: XOR of buf[s : sidx]; the TAG checksum covers buf[s + 1 : sidx - 4]
             tsum = pre ^ buf[s] ^ buf[sidx - 4] ^ buf[sidx - 3] ^ buf[sidx - 2] ^ buf[sidx - 1]
             chk = tsum == _hex2(buf, sidx - 3)
