@@ -173,8 +173,8 @@ def test_compiled_kernel_loads_and_is_the_default(rec, tmp_path):
     buf = np.frombuffer(data + bytes(32), dtype=np.uint8)
     out = nmea._fast.common_scan(buf, len(data), nmea._POW10_F, nmea._KERNEL_CODES, nmea._KERNEL_NUM_J,
                                  nmea._KERNEL_LET_J)
-    nl = out[0]
-    assert nl == len(data.splitlines()) and not out[3][:nl].any() and out[4][:nl].all()
+    nl, chk, odd = out[0], out[1], out[8]
+    assert nl == len(data.splitlines()) and odd.size == 0 and chk[:nl].all()
 
 
 def test_without_numba_the_numpy_path_runs(tmp_path, rec):

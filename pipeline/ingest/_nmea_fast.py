@@ -96,18 +96,27 @@ def common_scan(buf, n, pow10, codes, num_j, let_j):
 
     ``codes[k]``: the 3-letter code of sentence type k (``nmea._CODES`` in SENTENCES order);
     ``num_j[k, slot]`` / ``let_j[k, slot]``: the field (1-based after the address) read into
-    that row of ``num`` / ``let`` (0: none; one row per column of nmea._Lines). Returns (nlines, starts, ends, odd, checksum_ok,
-    tcode, tag_row, iso_row, line_time, num, let, iso_b), arrays of the non-empty lines (only the
-    first nlines entries are used); the ISO stamp of an ``iso_row`` line is ``buf[start:iso_b]``.
+    that row of ``num`` / ``let`` (0: none; one row per column of nmea._Lines). Returns (nlines,
+    checksum_ok, tcode, tag_row, iso_row, line_time, num, let, odd, odd_start, odd_end, iso,
+    iso_start, iso_end): arrays of the non-empty lines (only the first nlines entries are used),
+    the lines left to the general path ("odd", index among the non-empty lines, start, end) and
+    the ISO-stamped lines (index, the stamp's bounds).
     """
     cap = 1  # line ends, a CRLF counted once
     for i in range(n):
         c = buf[i]
         if c == 10 or (c == 13 and (i + 1 == n or buf[i + 1] != 10)):
             cap += 1
-    starts = np.empty(cap, np.int64)
-    ends = np.empty(cap, np.int64)
-    odd = np.zeros(cap, np.bool_)
+    # the lines left to the general path and the ISO stamps, listed (np.empty: only the
+    # memory written is touched)
+    odd_at = np.empty(cap, np.int64)
+    odd_s = np.empty(cap, np.int64)
+    odd_e = np.empty(cap, np.int64)
+    nodd = 0
+    iso_at = np.empty(cap, np.int64)
+    iso_a = np.empty(cap, np.int64)
+    iso_b = np.empty(cap, np.int64)
+    niso = 0
     chk_ok = np.zeros(cap, np.bool_)
     tcode = np.full(cap, -1, np.int8)
     tag_row = np.zeros(cap, np.bool_)
@@ -115,7 +124,6 @@ def common_scan(buf, n, pow10, codes, num_j, let_j):
     line_time = np.full(cap, np.nan)
     num = np.full((num_j.shape[1], cap), np.nan)  # one row per column: nmea._finish gathers rows
     let = np.zeros((let_j.shape[1], cap), np.uint8)
-    iso_b = np.zeros(cap, np.int64)
     ntypes = codes.shape[0]
     commas = np.empty(12, np.int64)
     li = 0
@@ -179,23 +187,24 @@ def common_scan(buf, n, pow10, codes, num_j, let_j):
             continue  # blank line (or the LF of a CRLF)
         k = li
         li += 1
-        starts[k] = s
-        ends[k] = e
         if ndollar != 1:
-            odd[k] = True
+            odd_at[nodd], odd_s[nodd], odd_e[nodd] = k, s, e
+            nodd += 1
             continue
         tagged = buf[s] == 92
         if tagged and not fused:
             tstar = sidx - 4
             if not (tstar > s + 3 and buf[sidx - 1] == 92 and buf[tstar] == 42
                     and buf[s + 1] == 99 and buf[s + 2] == 58):
-                odd[k] = True
+                odd_at[nodd], odd_s[nodd], odd_e[nodd] = k, s, e
+                nodd += 1
                 continue
             tval = _decimal(buf, s + 3, tstar, pow10)
             if tval > 1e11:  # unix milliseconds
                 tval = tval / 1000.0
             if not np.isfinite(tval):
-                odd[k] = True
+                odd_at[nodd], odd_s[nodd], odd_e[nodd] = k, s, e
+                nodd += 1
                 continue
         star = e - 3
         chk = star > sidx and buf[star] == 42
@@ -224,7 +233,8 @@ def common_scan(buf, n, pow10, codes, num_j, let_j):
                 if b > a and (buf[b - 1] == 32 or buf[b - 1] == 9):
                     b -= 1
             iso_row[k] = True
-            iso_b[k] = b
+            iso_at[niso], iso_a[niso], iso_b[niso] = k, a, b
+            niso += 1
         code = (np.int64(buf[sidx + 3]) << 16) | (np.int64(buf[sidx + 4]) << 8) | np.int64(buf[sidx + 5])
         t = -1
         for q in range(ntypes):
@@ -251,7 +261,8 @@ def common_scan(buf, n, pow10, codes, num_j, let_j):
                 fb = commas[j] if j < nc else star
                 if fb > fa:
                     let[slot, k] = buf[fa]
-    return li, starts, ends, odd, chk_ok, tcode, tag_row, iso_row, line_time, num, let, iso_b
+    return (li, chk_ok, tcode, tag_row, iso_row, line_time, num, let, odd_at[:nodd], odd_s[:nodd],
+            odd_e[:nodd], iso_at[:niso], iso_a[:niso], iso_b[:niso])
 
 
 def warm_up(pow10, codes, num_j, let_j) -> None:

@@ -586,23 +586,24 @@ def _block_lines(data: bytes) -> _Lines:
         lines = _general_lines(data)
         lines.lines_general = lines.nlines
         return lines
-    lines = _with_general(data, *fast)
+    lines, odd, starts, ends = fast
+    lines = _with_general(data, lines, odd, starts[odd], ends[odd])
     if lines is None:  # mostly other shapes: the general path on the whole block
         lines = _general_lines(data)
         lines.lines_general = lines.nlines
     return lines
 
 
-def _with_general(data: bytes, lines: _Lines, odd: np.ndarray, starts: np.ndarray,
-                  ends: np.ndarray) -> _Lines | None:
-    """``lines`` with its ``odd`` lines parsed by :func:`_general_lines` on a buffer of those
-    lines alone; None when more than half of the lines are odd (the general path on the whole
+def _with_general(data: bytes, lines: _Lines, odd: np.ndarray, odd_starts: np.ndarray,
+                  odd_ends: np.ndarray) -> _Lines | None:
+    """``lines`` with its ``odd`` lines (``data[odd_starts[i]:odd_ends[i]]``) parsed by
+    :func:`_general_lines` on a buffer of those lines alone; None when more than half of the lines are odd (the general path on the whole
     text is then the cheaper one)."""
     if odd.size:
         if odd.size > lines.nlines // 2:
             return None
         last_open = lines.unterminated_last and odd[-1] == lines.nlines - 1
-        sub = b"\n".join([data[a:b] for a, b in zip(starts[odd].tolist(), ends[odd].tolist())])
+        sub = b"\n".join([data[a:b] for a, b in zip(odd_starts.tolist(), odd_ends.tolist())])
         rest = _general_lines(sub if last_open else sub + b"\n")
         assert rest.nlines == odd.size, (rest.nlines, odd.size)
         lines.put(odd, rest)
@@ -739,20 +740,19 @@ def _common_lines(data: bytes) -> tuple[_Lines, np.ndarray, np.ndarray, np.ndarr
 
 def _common_lines_compiled(data: bytes) -> tuple[_Lines, np.ndarray, np.ndarray, np.ndarray] | None:
     """:func:`_common_lines` by the compiled one-pass kernel (:func:`._nmea_fast.common_scan`):
-    the same lines, odd lines and arrays; the ISO stamps it locates are decoded here."""
+    the same arrays and odd lines; returns (lines, odd line indices, their starts, their ends).
+    The ISO stamps it locates are decoded here."""
     n = len(data)
     buf = np.frombuffer(data, dtype=np.uint8)  # the kernel reads nothing past the end
-    (nl, starts, ends, odd, chk, tcode, tag_row, iso_row, line_time, num, let,
+    (nl, chk, tcode, tag_row, iso_row, line_time, num, let, odd, odd_a, odd_b, iso, iso_a,
      iso_b) = _fast.common_scan(buf, n, _POW10_F, _KERNEL_CODES, _KERNEL_NUM_J, _KERNEL_LET_J)
     if nl == 0:
         return None
     out = _Lines(nl, data[-1] not in (_NL, _CR), chk[:nl], tcode[:nl], tag_row[:nl], iso_row[:nl],
                  line_time[:nl], num[:, :nl].T, let[:, :nl].T)
-    iso = np.flatnonzero(out.iso_row)
     if iso.size:  # with the NumPy path's zeros after the end (the stamp decoder reads 40 bytes)
-        out.line_time[iso] = _iso_seconds(np.frombuffer(data + bytes(32), dtype=np.uint8), starts[iso],
-                                          iso_b[iso])
-    return out, np.flatnonzero(odd[:nl]), starts[:nl], ends[:nl]
+        out.line_time[iso] = _iso_seconds(np.frombuffer(data + bytes(32), dtype=np.uint8), iso_a, iso_b)
+    return out, odd, odd_a, odd_b
 
 
 def _segment_xor(buf: np.ndarray, n: int, a: np.ndarray, b: np.ndarray, ta: np.ndarray, tb: np.ndarray,
