@@ -92,7 +92,7 @@ def _decimal(buf, a, b, pow10):
 
 @njit(cache=True, nogil=True)
 def common_scan(buf, n, pow10, codes, num_j, let_j):
-    """Per-line arrays of the text ``buf[:n]`` (no byte at or after ``n`` is read).
+    """Per-line arrays of the text ``buf[:n]`` (no byte at or after ``n`` is read), in new arrays.
 
     ``codes[k]``: the 3-letter code of sentence type k (``nmea._CODES`` in SENTENCES order);
     ``num_j[k, slot]`` / ``let_j[k, slot]``: the field (1-based after the address) read into
@@ -100,30 +100,41 @@ def common_scan(buf, n, pow10, codes, num_j, let_j):
     checksum_ok, tcode, tag_row, iso_row, line_time, num, let, odd, odd_start, odd_end, iso,
     iso_start, iso_end): arrays of the non-empty lines (only the first nlines entries are used),
     the lines left to the general path ("odd", index among the non-empty lines, start, end) and
-    the ISO-stamped lines (index, the stamp's bounds).
+    the ISO-stamped lines (index, the stamp's bounds). :func:`scan_into` does the work.
     """
-    cap = 1  # line ends, a CRLF counted once
+    cap = 1
     for i in range(n):
         c = buf[i]
-        if c == 10 or (c == 13 and (i + 1 == n or buf[i + 1] != 10)):
+        if c == 10 or c == 13:
             cap += 1
-    # the lines left to the general path and the ISO stamps, listed (np.empty: only the
-    # memory written is touched)
-    odd_at = np.empty(cap, np.int64)
-    odd_s = np.empty(cap, np.int64)
-    odd_e = np.empty(cap, np.int64)
+    ws = workspace(cap, num_j.shape[1], let_j.shape[1])
+    nl, nodd, niso = scan_into(buf, n, pow10, codes, num_j, let_j, *ws)
+    (chk_ok, tcode, tag_row, iso_row, line_time, num, let, odd_at, odd_s, odd_e, iso_at, iso_a, iso_b) = ws
+    return (nl, chk_ok, tcode, tag_row, iso_row, line_time, num, let, odd_at[:nodd], odd_s[:nodd],
+            odd_e[:nodd], iso_at[:niso], iso_a[:niso], iso_b[:niso])
+
+
+@njit(cache=True, nogil=True)
+def workspace(cap, num_slots, let_slots):
+    """The output arrays of :func:`scan_into` for up to ``cap`` lines (uninitialised: the scan
+    writes every entry of every line it finds)."""
+    return (np.empty(cap, np.bool_), np.empty(cap, np.int8), np.empty(cap, np.bool_),
+            np.empty(cap, np.bool_), np.empty(cap, np.float64), np.empty((num_slots, cap), np.float64),
+            np.empty((let_slots, cap), np.uint8), np.empty(cap, np.int64), np.empty(cap, np.int64),
+            np.empty(cap, np.int64), np.empty(cap, np.int64), np.empty(cap, np.int64),
+            np.empty(cap, np.int64))
+
+
+@njit(cache=True, nogil=True)
+def scan_into(buf, n, pow10, codes, num_j, let_j, chk_ok, tcode, tag_row, iso_row, line_time, num, let,
+              odd_at, odd_s, odd_e, iso_at, iso_a, iso_b):
+    """:func:`common_scan` into given arrays of at least (CR and LF count + 1) lines (the
+    arrays of :func:`workspace`, kept between calls by nmea.py: fresh memory is paged in on
+    its first write, which costs more than the scan). Returns (nlines, nodd, niso): the first
+    ``nlines`` entries of the line arrays, ``nodd`` of the odd lists and ``niso`` of the ISO
+    lists are written."""
     nodd = 0
-    iso_at = np.empty(cap, np.int64)
-    iso_a = np.empty(cap, np.int64)
-    iso_b = np.empty(cap, np.int64)
     niso = 0
-    chk_ok = np.zeros(cap, np.bool_)
-    tcode = np.full(cap, -1, np.int8)
-    tag_row = np.zeros(cap, np.bool_)
-    iso_row = np.zeros(cap, np.bool_)
-    line_time = np.full(cap, np.nan)
-    num = np.full((num_j.shape[1], cap), np.nan)  # one row per column: nmea._finish gathers rows
-    let = np.zeros((let_j.shape[1], cap), np.uint8)
     ntypes = codes.shape[0]
     commas = np.empty(12, np.int64)
     li = 0
@@ -187,6 +198,15 @@ def common_scan(buf, n, pow10, codes, num_j, let_j):
             continue  # blank line (or the LF of a CRLF)
         k = li
         li += 1
+        chk_ok[k] = False
+        tcode[k] = -1
+        tag_row[k] = False
+        iso_row[k] = False
+        line_time[k] = np.nan
+        for q in range(num.shape[0]):
+            num[q, k] = np.nan
+        for q in range(let.shape[0]):
+            let[q, k] = 0
         if ndollar != 1:
             odd_at[nodd], odd_s[nodd], odd_e[nodd] = k, s, e
             nodd += 1
@@ -261,8 +281,7 @@ def common_scan(buf, n, pow10, codes, num_j, let_j):
                 fb = commas[j] if j < nc else star
                 if fb > fa:
                     let[slot, k] = buf[fa]
-    return (li, chk_ok, tcode, tag_row, iso_row, line_time, num, let, odd_at[:nodd], odd_s[:nodd],
-            odd_e[:nodd], iso_at[:niso], iso_a[:niso], iso_b[:niso])
+    return li, nodd, niso
 
 
 def warm_up(pow10, codes, num_j, let_j) -> None:

@@ -43,6 +43,7 @@ dropped and counted.
 from __future__ import annotations
 
 import os
+import threading
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -738,16 +739,32 @@ def _common_lines(data: bytes) -> tuple[_Lines, np.ndarray, np.ndarray, np.ndarr
     return out, np.flatnonzero(is_odd), starts, ends
 
 
+_WORKSPACE = threading.local()
+
+
+def _workspace(cap: int) -> tuple[np.ndarray, ...]:
+    """The kernel's output arrays for ``cap`` lines, kept between calls (one set per thread):
+    a fresh 2 MB is paged in on its first write, which costs about as much as the scan itself.
+    Only views of them live in a :class:`_Lines`, and :func:`_finish` copies what it keeps."""
+    ws = getattr(_WORKSPACE, "arrays", None)
+    if ws is None or ws[0].size < cap:
+        ws = _fast.workspace(cap + cap // 4, _NUM_SLOTS, _LET_SLOTS)
+        _WORKSPACE.arrays = ws
+    return ws
+
+
 def _common_lines_compiled(data: bytes) -> tuple[_Lines, np.ndarray, np.ndarray, np.ndarray] | None:
     """:func:`_common_lines` by the compiled one-pass kernel (:func:`._nmea_fast.common_scan`):
     the same arrays and odd lines; returns (lines, odd line indices, their starts, their ends).
     The ISO stamps it locates are decoded here."""
     n = len(data)
     buf = np.frombuffer(data, dtype=np.uint8)  # the kernel reads nothing past the end
-    (nl, chk, tcode, tag_row, iso_row, line_time, num, let, odd, odd_a, odd_b, iso, iso_a,
-     iso_b) = _fast.common_scan(buf, n, _POW10_F, _KERNEL_CODES, _KERNEL_NUM_J, _KERNEL_LET_J)
+    ws = _workspace(data.count(b"\n") + data.count(b"\r") + 1)
+    nl, nodd, niso = _fast.scan_into(buf, n, _POW10_F, _KERNEL_CODES, _KERNEL_NUM_J, _KERNEL_LET_J, *ws)
     if nl == 0:
         return None
+    chk, tcode, tag_row, iso_row, line_time, num, let, odd, odd_a, odd_b, iso, iso_a, iso_b = ws
+    odd, odd_a, odd_b, iso, iso_a, iso_b = odd[:nodd], odd_a[:nodd], odd_b[:nodd], iso[:niso], iso_a[:niso], iso_b[:niso]
     out = _Lines(nl, data[-1] not in (_NL, _CR), chk[:nl], tcode[:nl], tag_row[:nl], iso_row[:nl],
                  line_time[:nl], num[:, :nl].T, let[:, :nl].T)
     if iso.size:  # with the NumPy path's zeros after the end (the stamp decoder reads 40 bytes)
