@@ -972,6 +972,9 @@ def _finish(lines: _Lines) -> NmeaParse:
     sentences: dict[str, dict[str, np.ndarray]] = {}
     for name in _CODES:
         rows = type_rows[name]
+        if not rows.size and name in _EMPTY_FIELDS:  # a type not logged: its empty arrays
+            sentences[name] = {k: v.copy() for k, v in _EMPTY_FIELDS[name].items()}
+            continue
 
         def num(j, name=name, rows=rows):
             return num_cols[_NUM_SLOT[(name, j)]].take(rows)
@@ -1033,6 +1036,9 @@ def _finish(lines: _Lines) -> NmeaParse:
             d["fix_s"] = np.where(date_ok, days * 86400.0 + tod, np.nan)
         sentences[name] = d
 
+    for name, d in sentences.items():
+        if not d["line"].size and name not in _EMPTY_FIELDS:
+            _EMPTY_FIELDS[name] = {k: v.copy() for k, v in d.items()}
     lines_other = int((lines.checksum_ok & ~ok).sum())
     result = NmeaParse(lines_total=nlines, lines_bad=lines_bad, lines_other=lines_other,
                        truncated_last=truncated_last, time_source=None, sentences=sentences)
@@ -1040,6 +1046,11 @@ def _finish(lines: _Lines) -> NmeaParse:
     n_iso = int(np.isfinite(line_time[iso_rows]).sum()) if iso_rows.size else 0
     _assign_times(result, line_time, ok, nlines, "tag" if n_tag >= n_iso else "iso")
     return result
+
+
+# the arrays of a sentence type with no line (the same keys and dtypes as computed), filled
+# by the first parse without that type: some 20 NumPy calls on empty arrays saved per type
+_EMPTY_FIELDS: dict[str, dict[str, np.ndarray]] = {}
 
 
 def _assign_times(res: NmeaParse, line_time: np.ndarray, ok: np.ndarray, nlines: int,
