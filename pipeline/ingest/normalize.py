@@ -97,9 +97,10 @@ def _median_dt(t: np.ndarray) -> float:
     return float(np.median(d)) if d.size else 0.0
 
 
-def _smooth_rate(t: np.ndarray, y: np.ndarray, window_s: float) -> np.ndarray:
-    """dy/dt [unit/s] by central differences over about ``window_s`` (robust to quantisation)."""
-    dt = _median_dt(t)
+def _smooth_rate(t: np.ndarray, y: np.ndarray, window_s: float, dt: float | None = None) -> np.ndarray:
+    """dy/dt [unit/s] by central differences over about ``window_s`` (robust to quantisation);
+    ``dt``: the median sample interval of ``t`` when the caller has it."""
+    dt = _median_dt(t) if dt is None else dt
     k = max(1, int(round(window_s / (2 * dt)))) if dt > 0 else 1
     n = y.size
     i0 = np.clip(np.arange(n) - k, 0, n - 1)
@@ -110,12 +111,13 @@ def _smooth_rate(t: np.ndarray, y: np.ndarray, window_s: float) -> np.ndarray:
 
 
 def best_lagged_correlation(t: np.ndarray, x: np.ndarray, y: np.ndarray,
-                            max_lag_s: float = 60.0) -> tuple[float, float]:
+                            max_lag_s: float = 60.0, dt: float | None = None) -> tuple[float, float]:
     """Correlation of ``x`` with ``y`` delayed by 0..max_lag_s [s]; (corr, lag [s]) of largest |corr|.
 
-    The series are put on a uniform grid (median sample interval) and demeaned.
+    The series are put on a uniform grid (median sample interval, ``dt`` when the caller has
+    it) and demeaned.
     """
-    dt = _median_dt(t)
+    dt = _median_dt(t) if dt is None else dt
     if dt <= 0 or t.size < 10:
         return 0.0, 0.0
     grid = uniform_grid(t[0], t[-1], dt)
@@ -316,10 +318,10 @@ def _check_length(t, raw: RawSignals, path: str, min_duration_s: float) -> float
     return duration
 
 
-def _gap_flags(t, duration: float, raw: RawSignals, path: str, warnings: list[str]) -> np.ndarray:
-    """``gap_before``: a step longer than GAP_FACTOR median intervals. Gaps covering more than
-    MAX_GAP_FRACTION of the record raise TrialDataError ``too_short``."""
-    mdt = _median_dt(t)
+def _gap_flags(t, duration: float, raw: RawSignals, path: str, warnings: list[str], mdt: float
+               ) -> np.ndarray:
+    """``gap_before``: a step longer than GAP_FACTOR median intervals (``mdt`` [s], of ``t``).
+    Gaps covering more than MAX_GAP_FRACTION of the record raise TrialDataError ``too_short``."""
     steps = np.diff(t)
     gap = np.concatenate(([False], steps > GAP_FACTOR * mdt))
     if gap.any():
@@ -377,13 +379,13 @@ def _check_rudder_not_radians(t, heading, rudder, raw: RawSignals, path: str) ->
                 field=_f(raw, "rudder_deg"), reason="implausible_units")
 
 
-def _yaw_rate(t, heading, y, raw: RawSignals, path: str, warnings: list[str]
+def _yaw_rate(t, heading, y, raw: RawSignals, path: str, warnings: list[str], mdt: float
               ) -> tuple[np.ndarray, np.ndarray]:
     """(yaw rate [deg/s], derived flags): the measured rate of turn checked against the
     heading change (its unit within UNIT_RATIO_LIMITS, its sign), with missing samples and a
     missing signal derived from the heading. TrialDataError ``implausible_units``."""
     n = t.size
-    derived_rate = _smooth_rate(t, heading, window_s=max(1.0, 2 * _median_dt(t)))
+    derived_rate = _smooth_rate(t, heading, window_s=max(1.0, 2 * mdt), dt=mdt)
     if y is not None:
         with np.errstate(invalid="ignore"):
             out_y = np.isinf(y) | (np.abs(y) > MAX_YAW_RATE_DEG_S)
@@ -451,7 +453,8 @@ def _speeds(sig: dict, raw: RawSignals, path: str, warnings: list[str], n: int) 
     return np.where(np.isfinite(stw), stw, sog)
 
 
-def _check_rudder_sign(t, rudder, yaw, speed, raw: RawSignals, vessel: Vessel, path: str) -> None:
+def _check_rudder_sign(t, rudder, yaw, speed, raw: RawSignals, vessel: Vessel, path: str, mdt: float
+                       ) -> None:
     """TrialDataError ``rudder_sign`` when the rudder sign contradicts the yaw response.
 
     The yaw rate lags the rudder: the best lagged correlation, over lags up to
@@ -460,13 +463,18 @@ def _check_rudder_sign(t, rudder, yaw, speed, raw: RawSignals, vessel: Vessel, p
     rudder answers the heading and correlates negatively with the yaw rate at short lags,
     which is feedback, not a flipped sign. Runs only when the rudder is active
     (RUDDER_ACTIVITY_DEG). docs/conventions.md §2."""
-    act = np.percentile(rudder, 95) - np.percentile(rudder, 5)
+    p5, p95 = np.percentile(rudder, [5, 95])
+    act = p95 - p5
     if not act > RUDDER_ACTIVITY_DEG:
         return
     fin = np.isfinite(yaw)
+    every = bool(fin.all())  # (then t[fin] is t: its median interval is known)
+    if every:
+        fin = slice(None)
     lv = yaw_response_time_s(vessel, speed)
     max_lag = max(MIN_YAW_RESPONSE_LAG_S, YAW_RESPONSE_LAG_LV * lv)
-    corr, lag = best_lagged_correlation(t[fin], rudder[fin], yaw[fin], max_lag_s=max_lag)
+    corr, lag = best_lagged_correlation(t[fin], rudder[fin], yaw[fin], max_lag_s=max_lag,
+                                        dt=mdt if every else None)
     gain = (nomoto_rudder_gain(t[fin], rudder[fin], yaw[fin], window_s=0.25 * lv)
             if corr < RUDDER_SIGN_CORR else 0.0)
     if corr < RUDDER_SIGN_CORR and gain < 0:
@@ -533,12 +541,13 @@ def normalize(raw: RawSignals, path: str, vessel: Vessel, min_duration_s: float 
     sig["heading_deg"] = _check_heading_range(t, sig["heading_deg"], raw, path, warnings)
     t, sig = _rows_in_time_order(t, sig, raw, path, warnings)
     duration = _check_length(t, raw, path, min_duration_s)
-    gap = _gap_flags(t, duration, raw, path, warnings)
+    mdt = _median_dt(t)  # of the final time base (the steps below keep every row)
+    gap = _gap_flags(t, duration, raw, path, warnings, mdt)
     h = sig["heading_deg"]
     heading = np.unwrap(h, period=360.0) if raw.heading_wrapped else h.copy()
     rudder = _rudder(t, sig["rudder_deg"], raw, vessel, path, warnings)
     _check_rudder_not_radians(t, heading, rudder, raw, path)
-    yaw, derived = _yaw_rate(t, heading, sig["yaw_rate_deg_s"], raw, path, warnings)
+    yaw, derived = _yaw_rate(t, heading, sig["yaw_rate_deg_s"], raw, path, warnings, mdt)
     speed = _speeds(sig, raw, path, warnings, t.size)  # before the sign check: L/V from the logged speed
-    _check_rudder_sign(t, rudder, yaw, speed, raw, vessel, path)
+    _check_rudder_sign(t, rudder, yaw, speed, raw, vessel, path, mdt)
     return _canonical_frame(t, heading, rudder, yaw, derived, speed, sig, gap), warnings
