@@ -5,9 +5,11 @@
 HDT+ROT+RSA per sample, RMC+VTG at 1 Hz, real checksums), then times in the
 same process, best of several repeats:
 
-* ``parse_nmea`` (vectorised; sentence and TAG checksums verified, every field
-  decoded, times assigned) on the file's bytes;
-* ``ingest_file`` (the whole stage: read, parse, normalise, checks);
+* ``parse_nmea`` (the compiled common path, seatrial.ingest._nmea_fast; sentence
+  and TAG checksums verified, every field decoded, times assigned) on the file's bytes;
+* ``parse_nmea(compiled=False)`` (the NumPy common path, the fallback without numba);
+* ``ingest_file`` (the whole stage: read, parse, normalise, checks), and the same with
+  the NumPy parser;
 * pynmea2 parsing the same lines with ``check=True`` (the TAG block is split off
   first with ``str.rpartition``, pynmea2 1.19 cannot parse TAG blocks and does
   not verify their checksum; that split is included in its time).
@@ -18,10 +20,18 @@ times, pynmea2 once) and each keeps its best time, on two clocks: wall
 oversubscribed machine the wall clock also counts the time the process waited
 for a core). Prints lines/s of each and the ratios. Target (issue #14):
 ingest_file >= 10x pynmea2.
+
+The kernel's compile time: ``import seatrial.ingest.nmea`` in a fresh process with an
+empty NUMBA_CACHE_DIR (numba compiles) and again with that cache filled (numba loads the
+machine code), each minus the same import with SEATRIAL_NMEA_NUMPY=1 (no kernel). The
+workers pay it once, at import (docs: ARCHITECTURE.md, the parser).
 """
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -29,6 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from seatrial.ingest import ingest_file
+from seatrial.ingest import nmea
 from seatrial.ingest.nmea import nmea_checksum, parse_nmea
 from seatrial.vessel import TrialMeta, Vessel
 
@@ -77,6 +88,23 @@ def _alternating(fns: dict, rounds: int, inner: dict) -> dict:
     return best
 
 
+def import_seconds(env: dict) -> float:
+    """Wall seconds of ``import seatrial.ingest.nmea`` in a fresh process with ``env`` added."""
+    code = "import time; t = time.perf_counter(); import seatrial.ingest.nmea; print(time.perf_counter() - t)"
+    done = subprocess.run([sys.executable, "-c", code], env={**os.environ, **env}, capture_output=True,
+                          text=True, check=True)
+    return float(done.stdout.split()[-1])
+
+
+def compile_seconds() -> tuple[float, float]:
+    """(cold compile, cached load) seconds of the kernel at import (see the module docstring)."""
+    with tempfile.TemporaryDirectory() as cache:
+        base = min(import_seconds({"SEATRIAL_NMEA_NUMPY": "1"}) for _ in range(2))
+        cold = import_seconds({"NUMBA_CACHE_DIR": cache}) - base
+        warm = min(import_seconds({"NUMBA_CACHE_DIR": cache}) for _ in range(2)) - base
+    return cold, warm
+
+
 def main(quick: bool = False) -> list[dict]:
     """Print the throughputs and ratios and return them as bench.results figures
     (quick: fewer rounds on the same file)."""
@@ -90,9 +118,11 @@ def main(quick: bool = False) -> list[dict]:
     data = ("\r\n".join(lines) + "\r\n").encode("ascii")
     n = len(lines)
 
+    assert nmea.COMPILED, f"the compiled parser did not load: {nmea.COMPILED_ERROR}"
     res = parse_nmea(data)
     assert res.lines_total == n and res.lines_bad == 0, (res.lines_total, res.lines_bad)
     assert res.lines_general == 0  # every line by the common path
+    cold, warm = compile_seconds()
 
     vessel = Vessel(id="bench", name="bench", hull_form="cargo", lpp_m=150.0, beam_m=21.4,
                     draught_m=8.6, block_coefficient=0.7, speed_kn=14.9, rudder_area_m2=26.0)
@@ -106,32 +136,60 @@ def main(quick: bool = False) -> list[dict]:
         path = Path(tmp) / "bench.nmea"
         path.write_bytes(data)
         ingest_file(path, vessel, TrialMeta())
+
+        def ingest_numpy():
+            nmea.COMPILED = False  # parse_nmea's default: the NumPy common path
+            try:
+                return ingest_file(path, vessel, TrialMeta())
+            finally:
+                nmea.COMPILED = True
+
         best = _alternating({"parse_nmea": lambda: parse_nmea(data),
+                             "parse_nmea_numpy": lambda: parse_nmea(data, compiled=False),
                              "ingest_file": lambda: ingest_file(path, vessel, TrialMeta()),
+                             "ingest_file_numpy": ingest_numpy,
                              "pynmea2": with_pynmea2}, rounds,
-                            {"parse_nmea": 5, "ingest_file": 5, "pynmea2": 1})
+                            {"parse_nmea": 5, "parse_nmea_numpy": 2, "ingest_file": 5, "ingest_file_numpy": 2,
+                             "pynmea2": 1})
     print(f"synthetic trial: {n} lines ({len(data) / 1e6:.2f} MB), 15 min at 10 Hz, TAG blocks; "
           f"{rounds} alternating rounds, best of each")
     figures = []
     meta = {"best_of_rounds": rounds, "lines": n}
     for ci, clock in enumerate(("wall", "cpu")):
         rates = {k: n / v[ci] for k, v in best.items()}
-        print(f"[{clock}] parse_nmea (vectorised, checksums) : {rates['parse_nmea']:12,.0f} lines/s  "
+        print(f"[{clock}] parse_nmea (compiled, checksums)   : {rates['parse_nmea']:12,.0f} lines/s  "
               f"({best['parse_nmea'][ci] * 1e3:.1f} ms)")
+        print(f"[{clock}] parse_nmea (NumPy path)            : {rates['parse_nmea_numpy']:12,.0f} lines/s  "
+              f"({best['parse_nmea_numpy'][ci] * 1e3:.1f} ms)")
         print(f"[{clock}] ingest_file (whole stage)          : {rates['ingest_file']:12,.0f} lines/s  "
               f"({best['ingest_file'][ci] * 1e3:.1f} ms)")
+        print(f"[{clock}] ingest_file (NumPy parser)         : {rates['ingest_file_numpy']:12,.0f} lines/s  "
+              f"({best['ingest_file_numpy'][ci] * 1e3:.1f} ms)")
         print(f"[{clock}] pynmea2.parse(check=True)          : {rates['pynmea2']:12,.0f} lines/s  "
               f"({best['pynmea2'][ci] * 1e3:.1f} ms)")
         print(f"[{clock}] ratio parse_nmea / pynmea2         : {rates['parse_nmea'] / rates['pynmea2']:12.1f} x")
         print(f"[{clock}] ratio ingest_file / pynmea2        : {rates['ingest_file'] / rates['pynmea2']:12.1f} x")
+        print(f"[{clock}] ratio ingest_file NumPy / pynmea2  : "
+              f"{rates['ingest_file_numpy'] / rates['pynmea2']:12.1f} x")
+        print(f"[{clock}] ratio parse compiled / NumPy       : "
+              f"{rates['parse_nmea'] / rates['parse_nmea_numpy']:12.1f} x")
         sfx = "" if clock == "wall" else "_cpu"
         figures += [figure(f"ingest.parse_nmea{sfx}", rates["parse_nmea"], "lines/s", clock=clock, **meta),
                     figure(f"ingest.ingest_file{sfx}", rates["ingest_file"], "lines/s", clock=clock, **meta),
                     figure(f"ingest.pynmea2{sfx}", rates["pynmea2"], "lines/s", clock=clock, **meta),
+                    figure(f"ingest.parse_nmea_numpy{sfx}", rates["parse_nmea_numpy"], "lines/s", clock=clock, **meta),
+                    figure(f"ingest.ingest_file_numpy{sfx}", rates["ingest_file_numpy"], "lines/s", clock=clock,
+                           **meta),
                     ratio(f"ingest.parse_nmea_over_pynmea2{sfx}", rates["parse_nmea"], rates["pynmea2"],
                           f"ingest.pynmea2{sfx}", "lines/s"),
                     ratio(f"ingest.ingest_file_over_pynmea2{sfx}", rates["ingest_file"], rates["pynmea2"],
-                          f"ingest.pynmea2{sfx}", "lines/s")]
+                          f"ingest.pynmea2{sfx}", "lines/s"),
+                    ratio(f"ingest.ingest_file_numpy_over_pynmea2{sfx}", rates["ingest_file_numpy"],
+                          rates["pynmea2"], f"ingest.pynmea2{sfx}", "lines/s"),
+                    ratio(f"ingest.parse_compiled_over_numpy{sfx}", rates["parse_nmea"], rates["parse_nmea_numpy"],
+                          f"ingest.parse_nmea_numpy{sfx}", "lines/s")]
+    print(f"kernel compile at import: {cold:.2f} s cold (empty numba cache), {warm:.2f} s from the cache")
+    figures += [figure("ingest.kernel_compile_cold_s", cold, "s"), figure("ingest.kernel_load_cached_s", warm, "s")]
     return figures
 
 
