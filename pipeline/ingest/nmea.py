@@ -1,13 +1,19 @@
-"""Vectorised NMEA 0183 parser (NumPy over the whole file, no per-line Python loop).
+"""NMEA 0183 parser: a compiled pass over the bytes, NumPy around it (no per-line Python loop).
 
-The file is parsed in blocks of about 256 KiB cut after a line end (lines are
-independent; a block's temporaries stay in the CPU cache). Line bounds come
-from the CR and LF positions (any mix of CRLF, CR and LF gives the lines of the
-LF file). Two paths give the same per-line arrays (:class:`_Lines`):
+Line bounds come from the CR and LF positions (any mix of CRLF, CR and LF gives
+the lines of the LF file). Two paths give the same per-line arrays (:class:`_Lines`):
 
-* the common path (:func:`_common_lines`) for lines with one ``$`` (or ``!``)
+* the common path for lines with one ``$`` (or ``!``)
   and either no TAG block or the block ``\\c:<time>*hh\\`` right before the
-  ``$`` (the fleet simulator's TAG, ISO and bare formats, and most loggers):
+  ``$`` (the fleet simulator's TAG, ISO and bare formats, and most loggers).
+  By default the numba kernel :func:`._nmea_fast.common_scan` on the whole text
+  (:func:`_common_lines_compiled`): line by line, one pass finds the line end,
+  the ``$`` and the commas, XORs both checksums as it goes, decodes the TAG time
+  with the same reads and writes the type and the used fields into a per-thread
+  workspace (:func:`_workspace`); compiled at the import of this module. Without
+  numba (or with ``SEATRIAL_NMEA_NUMPY=1``, or ``parse_nmea(data, compiled=False)``)
+  the NumPy version (:func:`_common_lines`) on blocks of about 256 KiB cut after a
+  line end (a block's temporaries stay in the CPU cache):
   one pass over the bytes finds the line ends, the ``$`` and the commas; the
   ``*`` and the TAG delimiters are at fixed offsets from them, so nothing is
   searched per line; both checksums of every line come from one
@@ -18,11 +24,13 @@ LF file). Two paths give the same per-line arrays (:class:`_Lines`):
   of a running XOR over 64-bit words.
 
 :func:`general_parse` runs the general path on every line; tests/test_ingest_nmea_paths.py
-and the fuzz targets check that both give the same result. Numbers are decoded
-64 bits at a time (SWAR, :func:`parse_decimal`), exactly as ``float(text)``;
-ISO stamps are checked and decoded byte by byte (never through numpy's string
-conversion). A 28,800-line 15-minute 10 Hz trial parses in about 15 ms of CPU
-on the loaded 2-core box (bench/bench_ingest.py).
+and the fuzz targets check that the compiled, the NumPy and the general path give
+the same result. Numbers are decoded exactly as ``float(text)`` (NumPy: 64 bits
+at a time, SWAR, :func:`parse_decimal`; the kernel: digit by digit, the integer
+mantissa over an exact power of ten); ISO stamps are checked and decoded byte by
+byte (never through numpy's string conversion). A 28,800-line 15-minute 10 Hz
+trial parses in about 4 ms (NumPy path: 16 ms), and ``ingest_file`` runs about
+12x pynmea2 on it, same process (bench/bench_ingest.py).
 
 Time per line, in order of precedence (docs/conventions.md §3):
 
