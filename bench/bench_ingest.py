@@ -38,8 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-from seatrial.ingest import ingest_file
-from seatrial.ingest import nmea
+from seatrial.ingest import ingest_file, nmea
 from seatrial.ingest.nmea import nmea_checksum, parse_nmea
 from seatrial.vessel import TrialMeta, Vessel
 

@@ -18,8 +18,7 @@ import numpy as np
 from hypothesis import strategies as st
 
 from seatrial.errors import TrialDataError
-from seatrial.ingest import IngestResult, ingest_file
-from seatrial.ingest import nmea
+from seatrial.ingest import IngestResult, ingest_file, nmea
 from seatrial.ingest.nmea import NmeaParse, general_parse, parse_nmea
 from seatrial.physics.zigzag import LinearNomoto
 from seatrial.sim.rawwriters import write_canonical_csv, write_nmea_bare, write_nmea_iso, write_nmea_tag

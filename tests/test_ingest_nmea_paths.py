@@ -18,10 +18,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
 from fuzz_targets import assert_same_parse, assert_same_paths
 from helpers import EPOCH_2026, checksum, nmea_lines, sentence, tag, zigzag
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from seatrial.ingest.nmea import NmeaParse, general_parse, parse_nmea
 from seatrial.physics.zigzag import LinearNomoto
@@ -226,3 +226,21 @@ def test_kernel_decimal_equals_python_float(text):
         assert np.isnan(got), (text, got)
     ref = nmea.parse_decimal(buf, np.array([1]), np.array([1 + len(raw)]))[0]
     assert got == ref or (np.isnan(got) and np.isnan(ref)), (text, got, ref)
+
+
+def test_kernel_cache_goes_to_numba_cache_dir(tmp_path):
+    """The compiled kernel is cached where NUMBA_CACHE_DIR points (an installed wheel's folder
+    may be read-only; numba then uses the user's cache folder, or this variable): a fresh
+    process compiles and writes its index there, the next one loads it and runs the kernel."""
+    import os
+    import subprocess
+    import sys
+
+    code = "from seatrial.ingest import nmea; print(nmea.COMPILED, nmea.COMPILED_ERROR)"
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path))
+    env.pop("SEATRIAL_NMEA_NUMPY", None)
+    for _ in range(2):
+        done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+        assert done.stdout.split()[0] == "True", done.stdout + done.stderr
+    index = [p.name for p in tmp_path.rglob("*.nbi")]
+    assert any(name.startswith("_nmea_fast.") for name in index), index

@@ -606,8 +606,8 @@ def _block_lines(data: bytes) -> _Lines:
 def _with_general(data: bytes, lines: _Lines, odd: np.ndarray, odd_starts: np.ndarray,
                   odd_ends: np.ndarray) -> _Lines | None:
     """``lines`` with its ``odd`` lines (``data[odd_starts[i]:odd_ends[i]]``) parsed by
-    :func:`_general_lines` on a buffer of those lines alone; None when more than half of the lines are odd (the general path on the whole
-    text is then the cheaper one)."""
+    :func:`_general_lines` on a buffer of those lines alone; None when more than half of the
+    lines are odd (the general path on the whole text is then the cheaper one)."""
     if odd.size:
         if odd.size > lines.nlines // 2:
             return None
