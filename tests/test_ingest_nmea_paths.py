@@ -175,6 +175,17 @@ def test_compiled_kernel_loads_and_is_the_default(rec, tmp_path):
                                  nmea._KERNEL_LET_J)
     nl, chk, odd = out[0], out[1], out[8]
     assert nl == len(data.splitlines()) and odd.size == 0 and chk[:nl].all()
+    # arrays too short for the text: the kernel stops (never writes past them) and says so
+    small = nmea._fast.workspace(nl - 1, nmea._NUM_SLOTS, nmea._LET_SLOTS)
+    assert nmea._fast.scan_into(buf, len(data), nmea._POW10_F, nmea._KERNEL_CODES, nmea._KERNEL_NUM_J,
+                                nmea._KERNEL_LET_J, *small)[0] == -1
+    # the line count of any mix of line ends: a workspace of exactly that many lines suffices
+    mixed = b"$A*00\r\n\r$B*00\r\r\n\n$C*00\n\r$D*00\r"
+    count = mixed.count(b"\n") + mixed.count(b"\r") - mixed.count(b"\r\n") + 1
+    ws = nmea._fast.workspace(count, nmea._NUM_SLOTS, nmea._LET_SLOTS)
+    got = nmea._fast.scan_into(np.frombuffer(mixed, dtype=np.uint8), len(mixed), nmea._POW10_F,
+                               nmea._KERNEL_CODES, nmea._KERNEL_NUM_J, nmea._KERNEL_LET_J, *ws)
+    assert got[0] == len(mixed.splitlines()) - mixed.splitlines().count(b"") == 4
 
 
 def test_without_numba_the_numpy_path_runs(tmp_path, rec):

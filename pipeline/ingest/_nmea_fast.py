@@ -127,11 +127,12 @@ def workspace(cap, num_slots, let_slots):
 @njit(cache=True, nogil=True)
 def scan_into(buf, n, pow10, codes, num_j, let_j, chk_ok, tcode, tag_row, iso_row, line_time, num, let,
               odd_at, odd_s, odd_e, iso_at, iso_a, iso_b):
-    """:func:`common_scan` into given arrays of at least (CR and LF count + 1) lines (the
+    """:func:`common_scan` into given arrays of at least (line ends + 1) lines, a CRLF one end (the
     arrays of :func:`workspace`, kept between calls by nmea.py: fresh memory is paged in on
     its first write, which costs more than the scan). Returns (nlines, nodd, niso): the first
     ``nlines`` entries of the line arrays, ``nodd`` of the odd lists and ``niso`` of the ISO
-    lists are written."""
+    lists are written; nlines is -1 when the arrays hold fewer lines than the text has."""
+    cap = chk_ok.shape[0]
     nodd = 0
     niso = 0
     ntypes = codes.shape[0]
@@ -196,6 +197,8 @@ def scan_into(buf, n, pow10, codes, num_j, let_j, chk_ok, tcode, tag_row, iso_ro
         if e == s:
             continue  # blank line (or the LF of a CRLF)
         k = li
+        if k >= cap:
+            return -1, 0, 0  # more lines than the arrays hold (the caller's count was wrong)
         li += 1
         chk_ok[k] = False
         tcode[k] = -1
