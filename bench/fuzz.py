@@ -9,13 +9,14 @@ from pathlib import Path
 from hypothesis import HealthCheck, given, settings
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from fuzz_targets import check_ingest, mutated, random_bytes, random_text  # noqa: E402
+from fuzz_targets import check_ingest, mutated, random_bytes, random_text, tag_text  # noqa: E402
 
 N = int(sys.argv[1]) if len(sys.argv) > 1 else 10_000
 
 
 def main() -> None:
-    for name, strat in (("random_bytes", random_bytes), ("random_text", random_text), ("mutated", mutated())):
+    for name, strat in (("random_bytes", random_bytes), ("random_text", random_text), ("mutated", mutated()),
+                          ("tag_text", tag_text)):
         t0 = time.perf_counter()
 
         @settings(max_examples=N, deadline=None, suppress_health_check=list(HealthCheck), database=None)

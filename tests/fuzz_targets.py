@@ -139,3 +139,29 @@ def mutated(draw):
 random_bytes = st.tuples(st.binary(max_size=4000), SUFFIXES)
 random_text = st.tuples(st.text(alphabet=st.sampled_from(list("$*,.\\:0123456789ABCDEFGHRTSVZ-\r\n;")),
                                 max_size=3000).map(lambda s: s.encode()), SUFFIXES)
+# TAG-block lines around the compiled kernel's one-go TAG read (seatrial.ingest._nmea_fast):
+# a "c:" value of 0 to 18 digits, dots and signs, real checksums (or a lower-case, a cut, a
+# wrong one), "$" or "!", a sentence, any line end
+def _xor(text: str) -> str:
+    x = 0
+    for ch in text.encode():
+        x ^= ch
+    return f"{x:02X}"
+
+
+@st.composite
+def _tag_line(draw) -> str:
+    body = "c:" + draw(st.one_of(st.sampled_from(["1772445600", "1772445600123", "177244560012345",
+                                                  "1772445600123456"]),
+                                 st.text(alphabet="0123456789", min_size=1, max_size=17),
+                                 st.text(alphabet="0123456789.-+", max_size=18)))
+    cs = _xor(body)
+    wrong = f"{int(cs, 16) ^ 1:02X}"
+    cs = draw(st.sampled_from([cs, cs, wrong, wrong, cs.lower(), cs[:1], ""]))
+    sentence = draw(st.sampled_from(["HEHDT,12.5,T", "HEROT,-3.0,A", "AGRSA,1.5,A,,V", "GPTXT,x", "HEHDT"]))
+    lead = draw(st.sampled_from(["\\$", "\\$", "\\$", "\\$", "\\!", "\\ $", "$", "/$", "\\$$"]))
+    return "\\" + body + "*" + cs + lead + sentence + "*" + _xor(sentence) + draw(st.sampled_from(["\r\n", "\n", "\r"]))
+
+
+tag_text = st.tuples(st.lists(_tag_line(), min_size=8, max_size=40).map(lambda p: "".join(p).encode()),
+                     st.sampled_from([".nmea"]))
