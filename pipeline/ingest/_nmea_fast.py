@@ -173,7 +173,7 @@ def scan_into(buf, n, pow10, codes, num_j, let_j, chk_ok, tcode, tag_row, iso_ro
                 i = sidx + 1  # the generic scan goes on after the "$"
         while i < n:
             c = buf[i]
-            if _CLASS[c] == 0:  # most bytes: no line end, "$", "!" or ","
+            if c > 44 or _CLASS[c] == 0:  # most bytes (digits, letters, "."): no line end, "$", "!" or ","
                 x ^= c
                 i += 1
                 continue
