@@ -182,9 +182,11 @@ def test_compiled_kernel_loads_and_is_the_default(rec, tmp_path):
     # the line count of any mix of line ends: a workspace of exactly that many lines suffices
     mixed = b"$A*00\r\n\r$B*00\r\r\n\n$C*00\n\r$D*00\r"
     count = mixed.count(b"\n") + mixed.count(b"\r") - mixed.count(b"\r\n") + 1
+    mbuf = np.frombuffer(mixed, dtype=np.uint8)
+    assert nmea._fast.line_capacity(mbuf, len(mixed)) == count
     ws = nmea._fast.workspace(count, nmea._NUM_SLOTS, nmea._LET_SLOTS)
-    got = nmea._fast.scan_into(np.frombuffer(mixed, dtype=np.uint8), len(mixed), nmea._POW10_F,
-                               nmea._KERNEL_CODES, nmea._KERNEL_NUM_J, nmea._KERNEL_LET_J, *ws)
+    got = nmea._fast.scan_into(mbuf, len(mixed), nmea._POW10_F, nmea._KERNEL_CODES, nmea._KERNEL_NUM_J,
+                               nmea._KERNEL_LET_J, *ws)
     assert got[0] == len(mixed.splitlines()) - mixed.splitlines().count(b"") == 4
 
 

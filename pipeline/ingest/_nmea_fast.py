@@ -101,16 +101,23 @@ def common_scan(buf, n, pow10, codes, num_j, let_j):
     the lines left to the general path ("odd", index among the non-empty lines, start, end) and
     the ISO-stamped lines (index, the stamp's bounds). :func:`scan_into` does the work.
     """
-    cap = 1
-    for i in range(n):
-        c = buf[i]
-        if c == 10 or c == 13:
-            cap += 1
-    ws = workspace(cap, num_j.shape[1], let_j.shape[1])
+    ws = workspace(line_capacity(buf, n), num_j.shape[1], let_j.shape[1])
     nl, nodd, niso = scan_into(buf, n, pow10, codes, num_j, let_j, *ws)
     (chk_ok, tcode, tag_row, iso_row, line_time, num, let, odd_at, odd_s, odd_e, iso_at, iso_a, iso_b) = ws
     return (nl, chk_ok, tcode, tag_row, iso_row, line_time, num, let, odd_at[:nodd], odd_s[:nodd],
             odd_e[:nodd], iso_at[:niso], iso_a[:niso], iso_b[:niso])
+
+
+@njit(cache=True, nogil=True)
+def line_capacity(buf, n):
+    """Line ends of ``buf[:n]`` (LF, CR; a CRLF counts once) + 1: the most lines :func:`scan_into`
+    can find (one pass; ``bytes.count`` takes 4x longer per byte value)."""
+    cap = 1
+    for i in range(n):
+        c = buf[i]
+        if c == 10 or (c == 13 and (i + 1 == n or buf[i + 1] != 10)):
+            cap += 1
+    return cap
 
 
 @njit(cache=True, nogil=True)

@@ -767,7 +767,7 @@ def _common_lines_compiled(data: bytes) -> tuple[_Lines, np.ndarray, np.ndarray,
     The ISO stamps it locates are decoded here."""
     n = len(data)
     buf = np.frombuffer(data, dtype=np.uint8)  # the kernel reads nothing past the end
-    ws = _workspace(data.count(b"\n") + data.count(b"\r") - data.count(b"\r\n") + 1)  # line ends + 1
+    ws = _workspace(_fast.line_capacity(buf, n))
     nl, nodd, niso = _fast.scan_into(buf, n, _POW10_F, _KERNEL_CODES, _KERNEL_NUM_J, _KERNEL_LET_J, *ws)
     if nl < 0:
         raise AssertionError("the NMEA kernel's line count disagrees with the text's line ends")
