@@ -293,7 +293,10 @@ def scan_into(buf, n, pow10, codes, num_j, let_j, chk_ok, tcode, tag_row, iso_ro
     return li, nodd, niso
 
 
+WARM_UP_TEXT = b"\\c:1772445600000*00\\$HEHDT,1.0,T*00\r\n2026-03-02T10:00:00Z $GPRMC,1,A*00\n"
+
+
 def warm_up(pow10, codes, num_j, let_j) -> None:
-    """Compile (or load from the cache) :func:`common_scan` on a two-line block."""
-    data = b"\\c:1772445600000*00\\$HEHDT,1.0,T*00\r\n2026-03-02T10:00:00Z $GPRMC,1,A*00\n"
-    common_scan(np.frombuffer(data, dtype=np.uint8), len(data), pow10, codes, num_j, let_j)
+    """Compile (or load from the cache) :func:`common_scan` and the functions it calls, on
+    :data:`WARM_UP_TEXT` (a TAG line and an ISO line)."""
+    common_scan(np.frombuffer(WARM_UP_TEXT, dtype=np.uint8), len(WARM_UP_TEXT), pow10, codes, num_j, let_j)

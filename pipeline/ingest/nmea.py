@@ -1170,6 +1170,7 @@ else:
         from seatrial.ingest import _nmea_fast as _fast
 
         _fast.warm_up(_POW10_F, _KERNEL_CODES, _KERNEL_NUM_J, _KERNEL_LET_J)
+        _common_lines_compiled(_fast.WARM_UP_TEXT)  # the first calls from Python (13 ms) here too
     except Exception as exc:  # no numba, or it cannot compile here: the NumPy path
         COMPILED_ERROR = f"{type(exc).__name__}: {exc}"
 COMPILED = COMPILED_ERROR is None
