@@ -3,8 +3,8 @@ suite (a few hundred examples) and `make fuzz` (10^4 and more).
 
 Property: whatever the bytes, ``ingest_file`` returns an IngestResult or raises
 the project's TrialDataError; never another exception, never a hang; and the NMEA
-parser's direct path plus general path give what the general path alone gives
-(:func:`assert_same_parse`, issue #14).
+parser's direct path (compiled and NumPy) plus general path give what the general path
+alone gives (:func:`assert_same_paths`, issue #14).
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import numpy as np
 from hypothesis import strategies as st
 
 from seatrial.errors import TrialDataError
-from seatrial.ingest import IngestResult, ingest_file
+from seatrial.ingest import IngestResult, ingest_file, nmea
 from seatrial.ingest.nmea import NmeaParse, general_parse, parse_nmea
 from seatrial.physics.zigzag import LinearNomoto
 from seatrial.sim.rawwriters import write_canonical_csv, write_nmea_bare, write_nmea_iso, write_nmea_tag
@@ -62,10 +62,28 @@ def assert_same_parse(a: NmeaParse, b: NmeaParse) -> None:
             np.testing.assert_array_equal(v, b.sentences[name][key], err_msg=f"{name}.{key}")
 
 
+def assert_same_paths(data: bytes) -> NmeaParse:
+    """The compiled common path, the NumPy common path (each with the general path for the
+    other lines) and the general path alone give the same parse; the two common paths leave
+    the same lines to the general path (in a text of one block: the rule "more than half of
+    the lines of other shapes: the general path for all" is applied per block). Returns the
+    compiled parse."""
+    ref = general_parse(data)
+    by_numpy = parse_nmea(data, compiled=False)
+    assert_same_parse(by_numpy, ref)
+    if not nmea.COMPILED:  # numba is a core dependency: its absence is a broken install
+        raise AssertionError(f"the compiled NMEA parser did not load: {nmea.COMPILED_ERROR}")
+    by_kernel = parse_nmea(data, compiled=True)
+    assert_same_parse(by_kernel, ref)
+    if len(nmea._blocks(data)) == 1:  # (the kernel takes the whole text, NumPy blocks of BLOCK_BYTES)
+        assert by_kernel.lines_general == by_numpy.lines_general
+    return by_kernel
+
+
 def check_ingest(data: bytes, suffix: str) -> None:
     """The fuzz property for one input."""
     if suffix != ".csv":
-        assert_same_parse(parse_nmea(data), general_parse(data))
+        assert_same_paths(data)
     with tempfile.TemporaryDirectory() as d:
         p = Path(d) / f"fuzz{suffix}"
         p.write_bytes(data)
@@ -121,3 +139,29 @@ def mutated(draw):
 random_bytes = st.tuples(st.binary(max_size=4000), SUFFIXES)
 random_text = st.tuples(st.text(alphabet=st.sampled_from(list("$*,.\\:0123456789ABCDEFGHRTSVZ-\r\n;")),
                                 max_size=3000).map(lambda s: s.encode()), SUFFIXES)
+# TAG-block lines around the compiled kernel's one-go TAG read (seatrial.ingest._nmea_fast):
+# a "c:" value of 0 to 18 digits, dots and signs, real checksums (or a lower-case, a cut, a
+# wrong one), "$" or "!", a sentence, any line end
+def _xor(text: str) -> str:
+    x = 0
+    for ch in text.encode():
+        x ^= ch
+    return f"{x:02X}"
+
+
+@st.composite
+def _tag_line(draw) -> str:
+    body = "c:" + draw(st.one_of(st.sampled_from(["1772445600", "1772445600123", "177244560012345",
+                                                  "1772445600123456"]),
+                                 st.text(alphabet="0123456789", min_size=1, max_size=17),
+                                 st.text(alphabet="0123456789.-+", max_size=18)))
+    cs = _xor(body)
+    wrong = f"{int(cs, 16) ^ 1:02X}"
+    cs = draw(st.sampled_from([cs, cs, wrong, wrong, cs.lower(), cs[:1], ""]))
+    sentence = draw(st.sampled_from(["HEHDT,12.5,T", "HEROT,-3.0,A", "AGRSA,1.5,A,,V", "GPTXT,x", "HEHDT"]))
+    lead = draw(st.sampled_from(["\\$", "\\$", "\\$", "\\$", "\\!", "\\ $", "$", "/$", "\\$$"]))
+    return "\\" + body + "*" + cs + lead + sentence + "*" + _xor(sentence) + draw(st.sampled_from(["\r\n", "\n", "\r"]))
+
+
+tag_text = st.tuples(st.lists(_tag_line(), min_size=8, max_size=40).map(lambda p: "".join(p).encode()),
+                     st.sampled_from([".nmea"]))

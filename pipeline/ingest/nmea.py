@@ -1,13 +1,19 @@
-"""Vectorised NMEA 0183 parser (NumPy over the whole file, no per-line Python loop).
+"""NMEA 0183 parser: a compiled pass over the bytes, NumPy around it (no per-line Python loop).
 
-The file is parsed in blocks of about 256 KiB cut after a line end (lines are
-independent; a block's temporaries stay in the CPU cache). Line bounds come
-from the CR and LF positions (any mix of CRLF, CR and LF gives the lines of the
-LF file). Two paths give the same per-line arrays (:class:`_Lines`):
+Line bounds come from the CR and LF positions (any mix of CRLF, CR and LF gives
+the lines of the LF file). Two paths give the same per-line arrays (:class:`_Lines`):
 
-* the common path (:func:`_common_lines`) for lines with one ``$`` (or ``!``)
+* the common path for lines with one ``$`` (or ``!``)
   and either no TAG block or the block ``\\c:<time>*hh\\`` right before the
-  ``$`` (the fleet simulator's TAG, ISO and bare formats, and most loggers):
+  ``$`` (the fleet simulator's TAG, ISO and bare formats, and most loggers).
+  By default the numba kernel :func:`._nmea_fast.common_scan` on the whole text
+  (:func:`_common_lines_compiled`): line by line, one pass finds the line end,
+  the ``$`` and the commas, XORs both checksums as it goes, decodes the TAG time
+  with the same reads and writes the type and the used fields into a per-thread
+  workspace (:func:`_workspace`); compiled at the import of this module. Without
+  numba (or with ``SEATRIAL_NMEA_NUMPY=1``, or ``parse_nmea(data, compiled=False)``)
+  the NumPy version (:func:`_common_lines`) on blocks of about 256 KiB cut after a
+  line end (a block's temporaries stay in the CPU cache):
   one pass over the bytes finds the line ends, the ``$`` and the commas; the
   ``*`` and the TAG delimiters are at fixed offsets from them, so nothing is
   searched per line; both checksums of every line come from one
@@ -18,11 +24,13 @@ LF file). Two paths give the same per-line arrays (:class:`_Lines`):
   of a running XOR over 64-bit words.
 
 :func:`general_parse` runs the general path on every line; tests/test_ingest_nmea_paths.py
-and the fuzz targets check that both give the same result. Numbers are decoded
-64 bits at a time (SWAR, :func:`parse_decimal`), exactly as ``float(text)``;
-ISO stamps are checked and decoded byte by byte (never through numpy's string
-conversion). A 28,800-line 15-minute 10 Hz trial parses in about 15 ms of CPU
-on the loaded 2-core box (bench/bench_ingest.py).
+and the fuzz targets check that the compiled, the NumPy and the general path give
+the same result. Numbers are decoded exactly as ``float(text)`` (NumPy: 64 bits
+at a time, SWAR, :func:`parse_decimal`; the kernel: digit by digit, the integer
+mantissa over an exact power of ten); ISO stamps are checked and decoded byte by
+byte (never through numpy's string conversion). A 28,800-line 15-minute 10 Hz
+trial parses in about 4 ms (NumPy path: 16 ms), and ``ingest_file`` runs about
+12x pynmea2 on it, same process (bench/bench_ingest.py).
 
 Time per line, in order of precedence (docs/conventions.md §3):
 
@@ -42,6 +50,8 @@ dropped and counted.
 
 from __future__ import annotations
 
+import os
+import threading
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -518,7 +528,7 @@ class _PrefixXor:
 
 # ----------------------------------------------------------------------------- the parser
 
-def parse_nmea(data: bytes) -> NmeaParse:
+def parse_nmea(data: bytes, compiled: bool | None = None) -> NmeaParse:
     """Parse the bytes of an NMEA 0183 log (see the module docstring).
 
     Returns an :class:`NmeaParse` with per-sentence arrays and line counts; the
@@ -530,7 +540,23 @@ def parse_nmea(data: bytes) -> NmeaParse:
     ``$`` or ``*``, a tab, a cut line) are parsed by :func:`_general_lines` on a
     buffer of those lines alone. Both give the same per-line arrays (tests/test_ingest_nmea.py
     checks the two on every test input).
+
+    ``compiled``: the common path by the numba kernel (:mod:`seatrial.ingest._nmea_fast`,
+    True) or by NumPy (False); None (default): the kernel when numba could be imported.
     """
+    if compiled is None:
+        compiled = COMPILED
+    elif compiled and not COMPILED:
+        raise RuntimeError(f"the compiled NMEA parser is not available: {COMPILED_ERROR}")
+    if compiled:
+        fast = _common_lines_compiled(data)
+        if fast is not None:
+            lines = _with_general(data, *fast)
+            if lines is not None:
+                res = _finish(lines)
+                res.lines_general = lines.lines_general
+                return res
+        # more than half of the lines of other shapes (or no line): the NumPy blocks
     blocks = [_block_lines(data[a:b]) for a, b in _blocks(data)]
     if not blocks:
         return general_parse(data)
@@ -570,13 +596,23 @@ def _block_lines(data: bytes) -> _Lines:
         lines.lines_general = lines.nlines
         return lines
     lines, odd, starts, ends = fast
+    lines = _with_general(data, lines, odd, starts[odd], ends[odd])
+    if lines is None:  # mostly other shapes: the general path on the whole block
+        lines = _general_lines(data)
+        lines.lines_general = lines.nlines
+    return lines
+
+
+def _with_general(data: bytes, lines: _Lines, odd: np.ndarray, odd_starts: np.ndarray,
+                  odd_ends: np.ndarray) -> _Lines | None:
+    """``lines`` with its ``odd`` lines (``data[odd_starts[i]:odd_ends[i]]``) parsed by
+    :func:`_general_lines` on a buffer of those lines alone; None when more than half of the
+    lines are odd (the general path on the whole text is then the cheaper one)."""
     if odd.size:
-        if odd.size > lines.nlines // 2:  # mostly other shapes: the general path on the whole block
-            lines = _general_lines(data)
-            lines.lines_general = lines.nlines
-            return lines
+        if odd.size > lines.nlines // 2:
+            return None
         last_open = lines.unterminated_last and odd[-1] == lines.nlines - 1
-        sub = b"\n".join([data[a:b] for a, b in zip(starts[odd].tolist(), ends[odd].tolist())])
+        sub = b"\n".join([data[a:b] for a, b in zip(odd_starts.tolist(), odd_ends.tolist())])
         rest = _general_lines(sub if last_open else sub + b"\n")
         assert rest.nlines == odd.size, (rest.nlines, odd.size)
         lines.put(odd, rest)
@@ -709,6 +745,41 @@ def _common_lines(data: bytes) -> tuple[_Lines, np.ndarray, np.ndarray, np.ndarr
         else:
             out.let[r, col] = np.where(b > a, buf[np.minimum(a, n)], 0)
     return out, np.flatnonzero(is_odd), starts, ends
+
+
+_WORKSPACE = threading.local()
+
+
+def _workspace(cap: int) -> tuple[np.ndarray, ...]:
+    """The kernel's output arrays for ``cap`` lines, kept between calls (one set per thread):
+    a fresh 2 MB is paged in on its first write, which costs about as much as the scan itself.
+    Only views of them live in a :class:`_Lines`, and :func:`_finish` copies what it keeps."""
+    ws = getattr(_WORKSPACE, "arrays", None)
+    if ws is None or ws[0].size < cap:
+        ws = _fast.workspace(cap + cap // 4, _NUM_SLOTS, _LET_SLOTS)
+        _WORKSPACE.arrays = ws
+    return ws
+
+
+def _common_lines_compiled(data: bytes) -> tuple[_Lines, np.ndarray, np.ndarray, np.ndarray] | None:
+    """:func:`_common_lines` by the compiled one-pass kernel (:func:`._nmea_fast.common_scan`):
+    the same arrays and odd lines; returns (lines, odd line indices, their starts, their ends).
+    The ISO stamps it locates are decoded here."""
+    n = len(data)
+    buf = np.frombuffer(data, dtype=np.uint8)  # the kernel reads nothing past the end
+    ws = _workspace(_fast.line_capacity(buf, n))
+    nl, nodd, niso = _fast.scan_into(buf, n, _POW10_F, _KERNEL_CODES, _KERNEL_NUM_J, _KERNEL_LET_J, *ws)
+    if nl < 0:
+        raise AssertionError("the NMEA kernel's line count disagrees with the text's line ends")
+    if nl == 0:
+        return None
+    chk, tcode, tag_row, iso_row, line_time, num, let, odd, odd_a, odd_b, iso, iso_a, iso_b = ws
+    odd, odd_a, odd_b, iso, iso_a, iso_b = odd[:nodd], odd_a[:nodd], odd_b[:nodd], iso[:niso], iso_a[:niso], iso_b[:niso]
+    out = _Lines(nl, data[-1] not in (_NL, _CR), chk[:nl], tcode[:nl], tag_row[:nl], iso_row[:nl],
+                 line_time[:nl], num[:, :nl].T, let[:, :nl].T)
+    if iso.size:  # with the NumPy path's zeros after the end (the stamp decoder reads 40 bytes)
+        out.line_time[iso] = _iso_seconds(np.frombuffer(data + bytes(32), dtype=np.uint8), iso_a, iso_b)
+    return out, odd, odd_a, odd_b
 
 
 def _segment_xor(buf: np.ndarray, n: int, a: np.ndarray, b: np.ndarray, ta: np.ndarray, tb: np.ndarray,
@@ -905,15 +976,21 @@ def _finish(lines: _Lines) -> NmeaParse:
     bounds = np.searchsorted(lines.tcode[order], np.arange(-1, len(SENTENCES) + 1))
     type_rows = {name: order[bounds[k + 1]:bounds[k + 2]] for k, name in enumerate(SENTENCES)}
 
+    # a 1-D gather per field (2-D fancy indexing is slower); contiguous rows from the kernel
+    num_cols = lines.num.T
+    let_cols = lines.let.T
     sentences: dict[str, dict[str, np.ndarray]] = {}
     for name in _CODES:
         rows = type_rows[name]
+        if not rows.size and name in _EMPTY_FIELDS:  # a type not logged: its empty arrays
+            sentences[name] = {k: v.copy() for k, v in _EMPTY_FIELDS[name].items()}
+            continue
 
         def num(j, name=name, rows=rows):
-            return lines.num[rows, _NUM_SLOT[(name, j)]]
+            return num_cols[_NUM_SLOT[(name, j)]].take(rows)
 
         def letter(j, name=name, rows=rows):
-            return lines.let[rows, _LET_SLOT[(name, j)]]
+            return let_cols[_LET_SLOT[(name, j)]].take(rows)
 
         d: dict[str, np.ndarray] = {"line": rows, "time_s": line_time[rows]}
         if name in ("HDT", "THS"):
@@ -969,6 +1046,9 @@ def _finish(lines: _Lines) -> NmeaParse:
             d["fix_s"] = np.where(date_ok, days * 86400.0 + tod, np.nan)
         sentences[name] = d
 
+    for name, d in sentences.items():
+        if not d["line"].size and name not in _EMPTY_FIELDS:
+            _EMPTY_FIELDS[name] = {k: v.copy() for k, v in d.items()}
     lines_other = int((lines.checksum_ok & ~ok).sum())
     result = NmeaParse(lines_total=nlines, lines_bad=lines_bad, lines_other=lines_other,
                        truncated_last=truncated_last, time_source=None, sentences=sentences)
@@ -976,6 +1056,11 @@ def _finish(lines: _Lines) -> NmeaParse:
     n_iso = int(np.isfinite(line_time[iso_rows]).sum()) if iso_rows.size else 0
     _assign_times(result, line_time, ok, nlines, "tag" if n_tag >= n_iso else "iso")
     return result
+
+
+# the arrays of a sentence type with no line (the same keys and dtypes as computed), filled
+# by the first parse without that type: some 20 NumPy calls on empty arrays saved per type
+_EMPTY_FIELDS: dict[str, dict[str, np.ndarray]] = {}
 
 
 def _assign_times(res: NmeaParse, line_time: np.ndarray, ok: np.ndarray, nlines: int,
@@ -1063,3 +1148,29 @@ def nmea_checksum(body: str) -> str:
     for ch in body.encode("ascii"):
         x ^= ch
     return f"{x:02X}"
+
+
+# the tables of the compiled kernel: the codes of SENTENCES, the field read into each column
+_KERNEL_CODES = np.array([_CODES[name] for name in SENTENCES], dtype=np.int64)
+_KERNEL_NUM_J = np.zeros((len(SENTENCES), _NUM_SLOTS), dtype=np.int64)
+_KERNEL_LET_J = np.zeros((len(SENTENCES), _LET_SLOTS), dtype=np.int64)
+for (_name, _j), _slot in _NUM_SLOT.items():
+    _KERNEL_NUM_J[_TYPE_INDEX[_name], _slot] = _j
+for (_name, _j), _slot in _LET_SLOT.items():
+    _KERNEL_LET_J[_TYPE_INDEX[_name], _slot] = _j
+
+# The compiled common path: numba compiles (or loads from its cache) the kernel here, once per
+# process (the executor's workers import the stages at start), so no trial pays for it. Without
+# numba, or with SEATRIAL_NMEA_NUMPY=1, the NumPy common path runs (the same results).
+COMPILED_ERROR: str | None = None
+if os.environ.get("SEATRIAL_NMEA_NUMPY", "") not in ("", "0"):
+    COMPILED_ERROR = "SEATRIAL_NMEA_NUMPY is set"
+else:
+    try:
+        from seatrial.ingest import _nmea_fast as _fast
+
+        _fast.warm_up(_POW10_F, _KERNEL_CODES, _KERNEL_NUM_J, _KERNEL_LET_J)
+        _common_lines_compiled(_fast.WARM_UP_TEXT)  # the first calls from Python (13 ms) here too
+    except Exception as exc:  # no numba, or it cannot compile here: the NumPy path
+        COMPILED_ERROR = f"{type(exc).__name__}: {exc}"
+COMPILED = COMPILED_ERROR is None
