@@ -300,3 +300,18 @@ def test_new_trial_logs_are_hashed_by_their_worker_not_by_the_ledger_diff(archiv
     (res,) = runner.process_trial_batch([gone])
     assert res.file_row["status"] == "rejected" and res.file_row["sha256"] == ""
     assert res.file_row["reason"].startswith(f"io_error: {gone.rel_path}: no such file")
+
+
+def test_local_workers_run_with_one_blas_thread(monkeypatch):
+    """One process per core: each local worker (and the fork server they inherit their environment
+    from) must see one BLAS thread, or the gap fits of two workers fight over the cores (measured
+    on 200 fleet trials: gaps 13.6 worker-s with the pool started outside the setting, 6.4 inside).
+    The driver's own environment is left as it was."""
+    from seatrial.run import executor
+
+    for k in executor.BLAS_THREAD_VARS:
+        monkeypatch.delenv(k, raising=False)
+    with executor.make_executor(executor.LOCAL, 2) as ex:
+        seen = {k: [ex.submit(os.getenv, k).result() for _ in range(4)] for k in executor.BLAS_THREAD_VARS}
+    assert all(v == ["1"] * 4 for v in seen.values()), seen
+    assert not any(k in os.environ for k in executor.BLAS_THREAD_VARS)

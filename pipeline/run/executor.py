@@ -172,17 +172,23 @@ def make_executor(kind: str = DEFAULT_EXECUTOR, workers: int | None = None,
         ctx = multiprocessing.get_context("forkserver")
         # import the heavy stage modules once in the fork server, not in every worker
         ctx.set_forkserver_preload(PRELOAD)
-        with _single_threaded_blas():
-            ex = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init,
-                                     initargs=(os.getpid(),))
+        ex = None
         try:
-            for f in [ex.submit(import_stages) for _ in range(workers)]:
-                f.result()
+            # The pool starts its fork server and workers at the first submit, not in its
+            # constructor: the submits must be inside the block, or the fork server (whose
+            # environment every worker inherits) imports numpy with one BLAS thread per core
+            # (measured: gap fits 2.1x slower, 13.6 vs 6.4 worker-s for 200 trials).
+            with _single_threaded_blas():
+                ex = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init,
+                                         initargs=(os.getpid(),))
+                for f in [ex.submit(import_stages) for _ in range(workers)]:
+                    f.result()
             yield ex
         except BaseException:
             # the driver is failing or was told to stop (SIGTERM): do not wait for the
             # batches in flight, their output is temporary files the next run deletes
-            _stop_workers(ex)
+            if ex is not None:
+                _stop_workers(ex)
             raise
         else:
             ex.shutdown(wait=True)
