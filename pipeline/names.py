@@ -13,6 +13,12 @@ import os
 import uuid
 from pathlib import Path
 
+#: suffixes of the trial logs ingest reads by content: NMEA 0183 text, and CSV (seatrial.ingest);
+#: here, not in seatrial.ingest, so the driver's archive scan does not import the parsers (and
+#: their compiled NMEA kernel, ~160 MB of numba/LLVM) into the driver process
+NMEA_SUFFIXES = (".nmea", ".log", ".txt")
+CSV_SUFFIXES = (".csv",)
+
 NAME_MAX = 255          # bytes per path component (ext4, xfs, btrfs, APFS, NTFS in UTF-16 units)
 COMPONENT_BUDGET = 180  # bytes for a derived final name: leaves room for temp decorations
 

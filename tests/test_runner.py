@@ -315,3 +315,13 @@ def test_local_workers_run_with_one_blas_thread(monkeypatch):
         seen = {k: [ex.submit(os.getenv, k).result() for _ in range(4)] for k in executor.BLAS_THREAD_VARS}
     assert all(v == ["1"] * 4 for v in seen.values()), seen
     assert not any(k in os.environ for k in executor.BLAS_THREAD_VARS)
+
+
+def test_the_driver_does_not_load_the_parsers():
+    """The driver scans, writes and reports; the parsers (and numba/LLVM of the compiled NMEA kernel,
+    ~160 MB: driver peak 432 MB at 200 trials with them, 284 MB without) belong in the workers."""
+    code = ("import sys, seatrial.cli, seatrial.run.driver, seatrial.run.scan, seatrial.report.html; "
+            "print(sorted(m for m in sys.modules if m == 'numba' or m.startswith('seatrial.ingest')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         env=dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[1])))
+    assert out.stdout.strip() == "[]", out.stdout

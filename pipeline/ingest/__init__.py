@@ -25,12 +25,11 @@ from seatrial.ingest.formats import load_format
 from seatrial.ingest.nmea import NmeaParse, parse_nmea
 from seatrial.ingest.normalize import RawSignals, normalize
 from seatrial.ingest.tabular import TabularRead, read_canonical_csv, read_with_format
+from seatrial.names import CSV_SUFFIXES, NMEA_SUFFIXES  # re-exported; defined there for the driver's scan
 from seatrial.vessel import KNOT, TrialMeta, Vessel
 
 __all__ = ["IngestResult", "ingest_file", "NMEA_SUFFIXES", "CSV_SUFFIXES"]
 
-NMEA_SUFFIXES = (".nmea", ".log", ".txt")
-CSV_SUFFIXES = (".csv",)
 MAX_BAD_FRACTION = 0.5  # more bad lines than this: too_few_valid_lines
 BINARY_CONTROL_FRACTION = 0.01  # control bytes (other than tab/CR/LF) in the first 64 KiB
 

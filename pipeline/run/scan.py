@@ -20,7 +20,7 @@ from pathlib import Path, PurePosixPath
 
 from seatrial import __version__
 from seatrial.errors import SeatrialError, VesselConfigError
-from seatrial.ingest import CSV_SUFFIXES, NMEA_SUFFIXES
+from seatrial.names import CSV_SUFFIXES, NMEA_SUFFIXES
 from seatrial.resources import FORMATS_DIR
 from seatrial.run.worker import OUTPUT_LAYOUT
 from seatrial.vessel import TrialMeta, Vessel, load_sidecar, load_vessel
