@@ -349,3 +349,21 @@ def test_kt_figure_of_a_fleet_names_hull_forms():
     assert not any(t.startswith("v00") for t in texts)
     few = re.findall(r"<!-- (.*?) -->", fleet_figures.figure_kt_hull_form(kt[kt["vessel_id"] < "v0003"]))
     assert {"v0000 (tanker)", "v0001 (bulker)", "v0002 (cargo)"} <= set(few), few
+
+
+def test_per_vessel_figures_drawn_in_parallel_are_the_same_page(real_ships, monkeypatch):
+    """The per-vessel figures are drawn in a process pool for a large fleet (render_many; a 50-vessel
+    fleet's 100 figures: 10.9 s serial, 6.4 s on 2 workers, measured on the 1000-trial bench fleet);
+    the page must be byte-identical to the one drawn in this process."""
+    import os
+
+    from seatrial.report import fleet_figures
+
+    pids = fleet_figures.render_many([(os.getpid, ())] * fleet_figures.PARALLEL_MIN_FIGURES, workers=2)
+    assert os.getpid() not in pids              # the pool really drew them
+    out, _ = real_ships
+    data = fleet_report.load_report_data(out)
+    serial = fleet_report.render_html(data, "out", workers=1)
+    monkeypatch.setattr(fleet_figures, "PARALLEL_MIN_FIGURES", 2)
+    assert len(fleet_report.vessel_figure_calls(data)) >= 2
+    assert fleet_report.render_html(data, "out", workers=2) == serial

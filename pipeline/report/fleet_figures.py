@@ -9,7 +9,11 @@ from __future__ import annotations
 
 import html
 import io
+import multiprocessing
+import os
 import re
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 
 import pandas as pd
 
@@ -31,6 +35,9 @@ LABEL_CHARS = 36
 MAX_LEGEND_VESSELS = 12
 #: the most trials the IMO figure draws one by one; a larger fleet gets one bar pair per vessel
 MAX_TRIAL_BARS = 40
+#: with at least this many per-vessel figures and more than one usable core, they are drawn in
+#: parallel (render_many); each figure is ~0.15 s of matplotlib, a 50-vessel fleet has 100 of them
+PARALLEL_MIN_FIGURES = 16
 
 
 def short_label(text, max_chars: int = LABEL_CHARS) -> str:
@@ -280,3 +287,28 @@ def figure_gap_chain(chain: pd.DataFrame, vessel_id: str) -> str:
     return _svg(fig, name)
 
 
+
+
+def _draw(call):
+    fn, args = call
+    return fn(*args)
+
+
+def render_many(calls: list, workers: int | None = None) -> list[str]:
+    """The SVG of each ``(figure_function, args)`` in ``calls``, in order.
+
+    The figure functions are pure (DataFrame in, SVG text out, a fixed hash salt: the same
+    bytes in any process), so a fleet's per-vessel figures are drawn in a pool of
+    ``workers`` processes (default: the usable cores, at most 4) when there are at least
+    ``PARALLEL_MIN_FIGURES``; otherwise, or with ``workers=1``, here. The pool's processes
+    come from a fork server (not a fork of the caller, whose DuckDB and executor threads a
+    forked child would inherit mid-flight)."""
+    n = workers if workers is not None else min(len(os.sched_getaffinity(0)), 4)
+    if n <= 1 or len(calls) < PARALLEL_MIN_FIGURES:
+        return [_draw(c) for c in calls]
+    try:
+        ctx = multiprocessing.get_context("forkserver")
+        with ProcessPoolExecutor(max_workers=n, mp_context=ctx) as ex:
+            return list(ex.map(_draw, calls, chunksize=max(1, len(calls) // (4 * n))))
+    except (OSError, BrokenProcessPool):  # no pool here (e.g. a __main__ it cannot re-import): draw here
+        return [_draw(c) for c in calls]

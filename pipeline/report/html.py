@@ -226,7 +226,25 @@ def section_kt_hull_form(data: ReportData) -> str:
     return section("kt-hull-form", "K′ against T′ by hull form", body, intro)
 
 
-def section_kt_dates(data: ReportData) -> str:
+def vessel_figure_calls(data: ReportData) -> dict[tuple[str, str], tuple]:
+    """The per-vessel figures of the page, ``(kind, vessel_id) -> (function, args)``: K′, T′
+    over dates and the model-gap chain (the bulk of the page's drawing time)."""
+    calls = {}
+    for vid in data.vessels["vessel_id"]:
+        d = data.kt[data.kt["vessel_id"] == vid]
+        if not d.empty:
+            calls[("kt_dates", vid)] = (fleet_figures.figure_kt_dates, (d, vid))
+        chain = data.gaps[data.gaps["vessel_id"] == vid]
+        if not chain.empty:
+            calls[("gap_chain", vid)] = (fleet_figures.figure_gap_chain, (chain, vid))
+    return calls
+
+
+def _vessel_svg(svgs: dict | None, kind: str, vid: str, fn, *args) -> str:
+    return svgs[(kind, vid)] if svgs is not None and (kind, vid) in svgs else fn(*args)
+
+
+def section_kt_dates(data: ReportData, svgs: dict | None = None) -> str:
     parts = []
     if data.loading_column is None:
         parts.append('<p class="note" id="loading-note">The loading condition is not stored in the database '
@@ -237,7 +255,8 @@ def section_kt_dates(data: ReportData) -> str:
         d = data.kt[data.kt["vessel_id"] == vid]
         if d.empty:
             continue
-        figs.append(figure(fleet_figures.figure_kt_dates(d, vid), f"fig-kt-dates-{vid}",
+        figs.append(figure(_vessel_svg(svgs, "kt_dates", vid, fleet_figures.figure_kt_dates, d, vid),
+                           f"fig-kt-dates-{vid}",
                             f"{vid}: K′ (left) and T′ (right) per trial date; colour = zigzag, marker = loading."))
     parts.append(f'<div class="grid">{"".join(figs)}</div>' if figs
                  else "<p>No zigzag trial with an identified K′, T′.</p>")
@@ -353,7 +372,7 @@ def section_j(data: ReportData) -> str:
     return section("j-ranking", "Hasegawa's J ranking", "".join(parts), intro)
 
 
-def section_gaps(data: ReportData) -> str:
+def section_gaps(data: ReportData, svgs: dict | None = None) -> str:
     parts = []
     for vid in data.vessels["vessel_id"]:
         chain = data.gaps[data.gaps["vessel_id"] == vid]
@@ -361,7 +380,8 @@ def section_gaps(data: ReportData) -> str:
             continue
         parts.append(f'<h3 id="gaps-{html.escape(vid)}">{html.escape(vid)}</h3>')
         if not chain.empty:
-            parts.append(figure(fleet_figures.figure_gap_chain(chain, vid), f"fig-gaps-{vid}",
+            parts.append(figure(_vessel_svg(svgs, "gap_chain", vid, fleet_figures.figure_gap_chain, chain, vid),
+                                f"fig-gaps-{vid}",
                                 f"{vid}: heading RMS error before and after each step."))
             parts.append(table(chain, [("step", "step"), ("effect", "effect"), ("gap_before_deg", "gap before [deg]"),
                                        ("gap_after_deg", "gap after [deg]"), ("delta_bic", "ΔBIC"),
@@ -430,13 +450,16 @@ pre{white-space:pre-wrap;background:#f6f8fa;padding:8px;border:1px solid #ddd}
 """
 
 
-def render_html(data: ReportData, out_arg: str | None = None) -> str:
-    """The whole page as one string (pure given ``data``)."""
+def render_html(data: ReportData, out_arg: str | None = None, workers: int | None = None) -> str:
+    """The whole page as one string (pure given ``data``; the per-vessel figures drawn by
+    ``fleet_figures.render_many`` with ``workers``, the same bytes in any case)."""
     out_arg = out_arg if out_arg is not None else str(data.out_dir)
     nav = "".join(f'<a href="#{sid}">{html.escape(title)}</a>' for sid, title in SECTIONS)
+    calls = vessel_figure_calls(data)
+    svgs = dict(zip(calls, fleet_figures.render_many(list(calls.values()), workers)))
     body = "".join([section_overview(data), section_checks(data), section_rejected(data),
-                    section_kt_hull_form(data), section_kt_dates(data), section_imo(data), section_j(data),
-                    section_gaps(data), section_traces(data, out_arg)])
+                    section_kt_hull_form(data), section_kt_dates(data, svgs), section_imo(data), section_j(data),
+                    section_gaps(data, svgs), section_traces(data, out_arg)])
     return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
             '<meta name="viewport" content="width=device-width, initial-scale=1">'
             "<title>seatrial fleet report</title>"
