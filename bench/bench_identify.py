@@ -82,11 +82,12 @@ def main(repeat: int | None = None, quick: bool = False) -> list[dict]:
     # per stage, in the order identify_trial runs them (quick -> output_error -> exact_match)
     from seatrial import identify as ident
     ch = det.characteristics
+    sc = ident.trial_scales(vessel, det)  # the L, U, lambda the methods nondimensionalise with
     stage = {"journee_quick": [], "output_error": [], "exact_match": []}
     for _ in range(repeat):
-        a = time.perf_counter(); rq, q = ident._quick(ch, vessel)
-        b = time.perf_counter(); ro = ident._output_error(frame, det, vessel, rq["T"])
-        c = time.perf_counter(); ident._match(ch, q, vessel, det.periods, (ro["K"], ro["T"], ro["delta_r"]))
+        a = time.perf_counter(); rq, q = ident._quick(ch, sc)
+        b = time.perf_counter(); ro = ident._output_error(frame, det, sc, rq["T"])
+        c = time.perf_counter(); ident._match(ch, q, sc, det.periods, (ro["K"], ro["T"], ro["delta_r"]))
         e = time.perf_counter()
         stage["journee_quick"].append(b - a); stage["output_error"].append(c - b); stage["exact_match"].append(e - c)
     best_stage = {k: 1e3 * min(v) for k, v in stage.items()}

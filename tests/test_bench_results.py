@@ -96,3 +96,14 @@ def test_bench_modules_import_lazily():
             "print(sorted(m for m in sys.modules if m.startswith('bench.')))")
     p = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, check=True)
     assert p.stdout.strip() == "['bench.__main__', 'bench.results']"
+
+
+def test_the_identify_bench_runs_against_the_current_identify():
+    """The identification bench calls identify's per-method functions; when their arguments changed
+    (a Scales context instead of the vessel, issue #12 item 4) `make bench` recorded the bench as
+    failed and wrote no identification figure. Its quick run (< 1 s) must produce its figures."""
+    from bench import bench_identify
+
+    figs = bench_identify.main(quick=True)
+    names = {f["name"] for f in figs}
+    assert any(n.startswith("identify.") for n in names) and len(figs) >= 5, names
