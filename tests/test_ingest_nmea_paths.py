@@ -47,7 +47,11 @@ def rec():
 
 @pytest.mark.parametrize("path", SAMPLE_NMEA, ids=lambda p: p.name)
 def test_sample_files_same_by_both_paths(path):
-    both(path.read_bytes())
+    data = path.read_bytes()
+    res = both(data)  # asserts compiled == NumPy == general path
+    # every non-empty line is counted once, and a sample log gives headings
+    assert res.lines_total == sum(1 for ln in data.splitlines() if ln.strip())
+    assert 0 <= res.lines_bad + res.lines_other <= res.lines_total
 
 
 @pytest.mark.parametrize("writer,kw", [(write_nmea_tag, {"tag_time": "s"}), (write_nmea_tag, {"tag_time": "ms"}),
@@ -125,9 +129,11 @@ def test_odd_lines_among_common_ones_same_by_both_paths(eol):
 
 def test_every_line_odd_and_empty_inputs_same_by_both_paths():
     odd = "\n".join(_odd_lines()) + "\n"
-    both(odd.encode())
+    res = both(odd.encode())  # asserts compiled == NumPy == general path
+    assert 0 < res.lines_general <= res.lines_total  # odd shapes reach the general path
     for data in (b"", b"\n", b"\r\n\r\n", b"$", b"\\", b"garbage without structure", b"\x00\x01\x02"):
-        both(data)
+        res = both(data)
+        assert all(v["line"].size == 0 for v in res.sentences.values()), data  # no sentence in any
 
 
 def test_iso_and_bare_lines_same_by_both_paths():
@@ -135,7 +141,8 @@ def test_iso_and_bare_lines_same_by_both_paths():
     for style in ("iso", "bare"):
         lines = nmea_lines(tr, style, rate_hz=2.0)
         lines[5] = lines[5].replace("2026", "2O26")  # an ISO stamp that is no time
-        both(("\n".join(lines) + "\n").encode())
+        res = both(("\n".join(lines) + "\n").encode())  # asserts compiled == NumPy == general path
+        assert res.lines_total == len(lines) and res.time_source == ("iso" if style == "iso" else "rmc")
     stamped = [f"2026-03-02T10:00:{k:02d}{suffix} " + sentence("HEHDT,1.0,T")
                for k, suffix in enumerate(["Z", "+01:00", "+0100", "-05", ".5Z", ".123456789Z", "X"])]
     both(("\n".join(stamped) + "\n").encode())
