@@ -90,6 +90,16 @@ def test_schema_doc_is_generated_from_the_database_and_current(tmp_path):
     assert "### view `usable_estimates`" in text and "### table `runs`" in text
     assert schema_doc.main([str(tmp_path / "s.md")]) == 0
     assert (tmp_path / "s.md").read_text() == committed
+    # an option is a usage error, not a file name (a file named `--help` was once committed)
+    monkey = tmp_path / "cwd"
+    monkey.mkdir()
+    import os
+    old = os.getcwd()
+    os.chdir(monkey)
+    try:
+        assert schema_doc.main(["--help"]) == 2 and list(monkey.iterdir()) == []
+    finally:
+        os.chdir(old)
 
 
 def test_no_name_needs_quoting_or_collides(tmp_path):

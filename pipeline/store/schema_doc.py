@@ -98,7 +98,7 @@ def render_fresh() -> str:
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
-    if len(argv) != 1:
+    if len(argv) != 1 or argv[0].startswith("-"):  # `--help` once became a file named --help
         print("usage: python -m seatrial.store.schema_doc docs/schema.md", file=sys.stderr)
         return 2
     Path(argv[0]).write_text(render_fresh(), encoding="utf-8")
