@@ -238,7 +238,13 @@ def _run_locked(con, entries: list[ArchiveEntry], archive: Path, out: Path, opts
     kind = _executor_kind(opts.executor, len(diff.jobs), len(pending))
     with make_executor(kind, opts.workers, opts.scheduler) as ex:
         workers = executor_slots(ex, opts.workers)
-        _run_phases(con, ex, diff, out, opts, summary, workers, pending)
+        # the driver's writes are small statements: DuckDB's own threads would only compete with
+        # the workers for the cores (measured 0.27 vs 0.30 s for a 200-trial fleet's writes)
+        con.execute("SET threads = 1")
+        try:
+            _run_phases(con, ex, diff, out, opts, summary, workers, pending)
+        finally:
+            con.execute("RESET threads")
     _finish(con, out, opts)
 
 
