@@ -474,3 +474,30 @@ def test_the_stored_detection_survives_a_rerun_that_does_not_reingest_it(ship_ru
     assert files["ship/zz10_other.nmea"] == "ingested"
     assert gaps - {"", None} == {"zz10", "zz20", "zz20_s"}
     assert text.startswith("Vessel ship: 3 zigzag trial(s)")
+
+
+@pytest.mark.parametrize("name", ["cargo-a-zz10-stbd.nmea", "cargo-a-zz10-port.log", "cargo-a-zz20-port.csv"])
+def test_normalized_parquet_holds_the_arrays_pandas_conversion_gives(tmp_path, name):
+    """write_parquet_atomic builds its Arrow table column by column (issue #14: pa.Table.from_pandas
+    cost 4.5 of the 5 ms per trial); the columns must be exactly those of pa.Table.from_pandas (NaN
+    as null, the tz-aware UTC timestamps, the flags), and the frame read back equal, on real
+    ingested sample logs (NMEA with checksum errors and gaps, an ISO log, a CSV export)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from seatrial.ingest import ingest_file
+    from seatrial.resources import FORMATS_DIR
+    from seatrial.vessel import load_vessel
+
+    folder = Path(__file__).resolve().parents[1] / "sample_trials" / "cargo-a"
+    frame = ingest_file(folder / name, load_vessel(folder / "vessel.toml"), TrialMeta(), FORMATS_DIR).frame
+    path = tmp_path / "x.parquet"
+    worker.write_parquet_atomic(frame, path, "v", "x")
+    stored = pq.read_table(path).drop_columns(["vessel_id", "trial_id"])
+    expect = pa.Table.from_pandas(frame, preserve_index=False)
+    assert stored.schema.names == expect.schema.names
+    for c in expect.schema.names:
+        assert stored.column(c).type == expect.column(c).type, c
+        assert stored.column(c).null_count == expect.column(c).null_count, c
+        assert stored.column(c).equals(expect.column(c)), c
+    pd.testing.assert_frame_equal(worker.read_trial(path)[0], frame, check_exact=True)

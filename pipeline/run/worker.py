@@ -52,8 +52,11 @@ def write_parquet_atomic(frame: pd.DataFrame, path: Path, vessel_id: str | None 
     folder both agree with the file's own column (the file's value wins, as a string: a
     vessel '0001' stays '0001'). ``metadata``: key-value pairs added to the file's schema
     metadata (``DETECTION_KEY``: the trial's detection)."""
-    table = pa.Table.from_pandas(frame.drop(columns=[c for c in ID_COLUMNS if c in frame.columns]),
-                                 preserve_index=False)
+    # column by column: the same arrays as pa.Table.from_pandas (NaN null, tz-aware timestamps,
+    # the same types; a test compares them) without its pandas metadata, which cost 4.5 ms of
+    # a 15-min 10 Hz trial's 5 ms (0.8 ms this way, measured); read_trial gives the same frame
+    names = [c for c in frame.columns if c not in ID_COLUMNS]
+    table = pa.Table.from_arrays([pa.Array.from_pandas(frame[c]) for c in names], names=[str(c) for c in names])
     if vessel_id is not None and trial_id is not None:
         n = table.num_rows
         table = table.append_column(
