@@ -367,3 +367,48 @@ def test_per_vessel_figures_drawn_in_parallel_are_the_same_page(real_ships, monk
     monkeypatch.setattr(fleet_figures, "PARALLEL_MIN_FIGURES", 2)
     assert len(fleet_report.vessel_figure_calls(data)) >= 2
     assert fleet_report.render_html(data, "out", workers=2) == serial
+
+
+def test_the_run_draws_the_figures_on_its_workers_and_the_page_takes_them(sample_run, tmp_path, monkeypatch):
+    """Issue #14: the page's figures (100 for a 50-vessel fleet, ~9 CPU-s) are drawn on the run's
+    workers into OUT/report/.figures while the executor is still up (run.driver
+    _draw_report_figures); the page written after the database is in place finds every one of them
+    by its inputs (figure_key), draws none, and is the page drawn without the cache, byte for byte."""
+    src, summary = sample_run
+    out = tmp_path / "out"
+    shutil.copytree(src, out, ignore=shutil.ignore_patterns("normalized", ".seatrial.lock"))
+    cache = fleet_report.figure_cache_dir(out)
+    data = fleet_report.load_report_data(out)
+    keys = {fleet_figures.figure_key(c) for c in fleet_report.figure_calls(data).values()}
+    assert len(keys) >= 5 and {p.stem for p in cache.glob("*.svg")} == keys  # drawn by the run, every one
+    assert "report_figures" in summary.timings and not [w for w in summary.warnings if "figures" in w]
+    plain = fleet_report.render_html(data, str(out), workers=1)               # no cache: all drawn here
+
+    def no_drawing(call):
+        raise AssertionError(f"drew {call[0].__name__}: not found in the figure cache")
+
+    monkeypatch.setattr(fleet_figures, "_draw", no_drawing)
+    assert fleet_report.render_html(data, str(out), workers=1, cache=cache) == plain
+    # the cache holds this page's figures only: one left from another fleet state goes
+    (cache / ("0" * 64 + ".svg")).write_text("<svg/>")
+    fleet_report.write_report(out)
+    assert {p.stem for p in cache.glob("*.svg")} == keys
+
+
+def test_figure_key_follows_the_values_not_the_objects():
+    """Equal inputs give the same key however the frame was built; a change of one value in the
+    last bit, of a column's type or of a label gives another."""
+    kt = pd.DataFrame({"vessel_id": ["v1"] * 4, "trial_date": ["2026-01-01", "2026-02-01", None, "2026-03-01"],
+                       "K_prime": [1.5, 1.6, np.nan, 1.7], "T_prime": [2.0, 2.1, 2.2, 2.3]})
+    call = (fleet_figures.figure_kt_dates, (kt, "v1"))
+    rebuilt = pd.concat([kt.iloc[:2], kt.iloc[2:]])[list(kt.columns)]           # other blocks, other objects
+    rebuilt["vessel_id"] = ["".join(["v", "1"]) for _ in range(4)]
+    key = fleet_figures.figure_key(call)
+    assert fleet_figures.figure_key((fleet_figures.figure_kt_dates, (rebuilt, "v1"))) == key
+    bumped = kt.copy()
+    bumped.loc[3, "K_prime"] = np.nextafter(1.7, 2.0)
+    as_float = kt.copy()
+    as_float["T_prime"] = as_float["T_prime"].astype("float32")
+    for other in [(fleet_figures.figure_kt_dates, (bumped, "v1")), (fleet_figures.figure_kt_dates, (kt, "v2")),
+                  (fleet_figures.figure_kt_dates, (as_float, "v1")), (fleet_figures.figure_gap_chain, (kt, "v1"))]:
+        assert fleet_figures.figure_key(other) != key

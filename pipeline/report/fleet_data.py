@@ -94,16 +94,20 @@ def is_missing(v) -> bool:
     return isinstance(v, float) and math.isnan(v)
 
 
-def load_report_data(out_dir: Path) -> ReportData:
+def load_report_data(out_dir: Path, con=None) -> ReportData:
     """Read everything the report needs from ``OUT/fleet.duckdb`` (read-only) and
-    ``OUT/run_summary.json``. Raises FileNotFoundError when there is no database."""
+    ``OUT/run_summary.json``. Raises FileNotFoundError when there is no database. ``con``: an
+    open connection to read instead (the run's own, to draw the figures before the database
+    is put in place; it is left open)."""
     from seatrial.store.checks import run_checks
 
     out_dir = Path(out_dir)
     db_path = out_dir / DB_NAME
-    if not db_path.is_file():
+    own = con is None
+    if own and not db_path.is_file():
         raise FileNotFoundError(f"{db_path}: no database here; run `seatrial run ARCHIVE --out {out_dir}` first")
-    con = duckdb.connect(str(db_path), read_only=True)
+    if own:
+        con = duckdb.connect(str(db_path), read_only=True)
     try:
         trial_cols = _columns(con, "trials")
         loading_col = next((c for c in LOADING_COLUMNS if c in trial_cols), None)
@@ -178,7 +182,8 @@ def load_report_data(out_dir: Path) -> ReportData:
             SELECT vessel_id, trial_id, kind, trace_path FROM trials
             WHERE trace_path IS NOT NULL ORDER BY vessel_id, trial_id""").df()
     finally:
-        con.close()
+        if own:
+            con.close()
     return ReportData(out_dir=out_dir, generated_utc=datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
                       vessels=vessels, trials=trials, file_counts=file_counts, rejected=rejected, checks=checks,
                       last_run=last_run, last_run_source=last_run_source, kt=kt, loading_column=loading_col,

@@ -7,16 +7,20 @@ page, and no date is embedded, so an unchanged database gives the same bytes.
 
 from __future__ import annotations
 
+import hashlib
 import html
 import io
 import multiprocessing
 import os
+import pickle
 import re
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
+from pathlib import Path
 
 import pandas as pd
 
+from seatrial.atomic import write_text_atomic
 from seatrial.physics.imo import zigzag_label
 from seatrial.report.fleet_data import UNKNOWN_LOADING, is_missing
 
@@ -294,21 +298,129 @@ def _draw(call):
     return fn(*args)
 
 
-def render_many(calls: list, workers: int | None = None) -> list[str]:
+def render_many(calls: list, workers: int | None = None, cache: Path | None = None) -> list[str]:
     """The SVG of each ``(figure_function, args)`` in ``calls``, in order.
 
     The figure functions are pure (DataFrame in, SVG text out, a fixed hash salt: the same
-    bytes in any process), so a fleet's per-vessel figures are drawn in a pool of
-    ``workers`` processes (default: the usable cores, at most 4) when there are at least
-    ``PARALLEL_MIN_FIGURES``; otherwise, or with ``workers=1``, here. The pool's processes
-    come from a fork server (not a fork of the caller, whose DuckDB and executor threads a
-    forked child would inherit mid-flight)."""
+    bytes in any process), so a fleet's figures are drawn in a pool of ``workers`` processes
+    (default: the usable cores, at most 4) when at least ``PARALLEL_MIN_FIGURES`` are to be
+    drawn; otherwise, or with ``workers=1``, here. The pool's processes come from a fork
+    server (not a fork of the caller, whose DuckDB and executor threads a forked child would
+    inherit mid-flight). ``cache``: a folder of figures by input (``figure_key``): a figure
+    found there is read, not drawn; the ones drawn are written there."""
+    keys = [figure_key(c) for c in calls] if cache is not None else None
+    out: list[str | None] = [_cached(cache, k) for k in keys] if keys else [None] * len(calls)
+    todo = [i for i, svg in enumerate(out) if svg is None]
     n = workers if workers is not None else min(len(os.sched_getaffinity(0)), 4)
-    if n <= 1 or len(calls) < PARALLEL_MIN_FIGURES:
-        return [_draw(c) for c in calls]
+    drawn = None
+    if n > 1 and len(todo) >= PARALLEL_MIN_FIGURES:
+        try:
+            ctx = multiprocessing.get_context("forkserver")
+            with ProcessPoolExecutor(max_workers=n, mp_context=ctx) as ex:
+                drawn = list(ex.map(_draw, [calls[i] for i in todo], chunksize=max(1, len(todo) // (4 * n))))
+        except (OSError, BrokenProcessPool):  # no pool here (e.g. a __main__ it cannot re-import): draw here
+            drawn = None
+    if drawn is None:
+        drawn = [_draw(calls[i]) for i in todo]
+    for i, svg in zip(todo, drawn):
+        out[i] = svg
+        if keys:
+            _store(cache, keys[i], svg)
+    return out
+
+
+# ---------------------------------------------------------------------------- the figure cache
+
+#: OUT/report/<this>: one SVG per figure input, so a nightly run redraws only what changed
+CACHE_DIR_NAME = ".figures"
+
+
+def _salt() -> bytes:
+    """What a figure depends on besides its inputs: this module's code, the zigzag names'
+    code and matplotlib's version."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    from seatrial.physics import imo
+
+    h = hashlib.sha256()
+    for mod in (__file__, imo.__file__):
+        with open(mod, "rb") as fh:
+            h.update(fh.read())
     try:
-        ctx = multiprocessing.get_context("forkserver")
-        with ProcessPoolExecutor(max_workers=n, mp_context=ctx) as ex:
-            return list(ex.map(_draw, calls, chunksize=max(1, len(calls) // (4 * n))))
-    except (OSError, BrokenProcessPool):  # no pool here (e.g. a __main__ it cannot re-import): draw here
-        return [_draw(c) for c in calls]
+        h.update(version("matplotlib").encode())
+    except PackageNotFoundError:  # pragma: no cover - a core dependency
+        pass
+    return h.digest()
+
+
+_SALT: bytes | None = None
+
+
+def _canonical(v):
+    """A value as plain data whose pickle depends only on the values (not on how a DataFrame's
+    blocks are laid out or which string objects are shared)."""
+    if isinstance(v, pd.DataFrame):
+        return ("DataFrame", [str(c) for c in v.columns], [str(t) for t in v.dtypes], v.index.tolist(),
+                [v[c].tolist() for c in v.columns])
+    if isinstance(v, pd.Series):
+        return ("Series", str(v.name), str(v.dtype), v.index.tolist(), v.tolist())
+    if isinstance(v, (list, tuple)):
+        return (type(v).__name__, [_canonical(x) for x in v])
+    return v
+
+
+def figure_key(call) -> str:
+    """The cache key of a ``(figure_function, args)``: sha256 of the function's name, its
+    arguments' values (``_canonical``, pickled without memo, so equal values give equal
+    bytes) and ``_salt``. Equal keys mean the same SVG bytes."""
+    global _SALT
+    if _SALT is None:
+        _SALT = _salt()
+    fn, args = call
+    buf = io.BytesIO()
+    p = pickle.Pickler(buf, protocol=5)
+    p.fast = True  # no memo: the bytes follow the values, not the objects' identity
+    p.dump((fn.__module__, fn.__qualname__, _canonical(tuple(args))))
+    return hashlib.sha256(_SALT + buf.getvalue()).hexdigest()
+
+
+def _cached(cache: Path, key: str) -> str | None:
+    try:
+        return (Path(cache) / f"{key}.svg").read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError):
+        return None
+
+
+def _store(cache: Path, key: str, svg: str) -> None:
+    try:
+        write_text_atomic(Path(cache) / f"{key}.svg", svg)
+    except OSError:  # a cache that cannot be written only costs the next page its drawing
+        pass
+
+
+def fill_cache(calls: list, cache: Path, executor) -> int:
+    """Draw the figures of ``calls`` missing from ``cache`` on ``executor`` (any
+    concurrent.futures executor: the run's local workers or its Dask cluster) and store them;
+    returns how many were drawn."""
+    keys = [figure_key(c) for c in calls]
+    todo = [(k, c) for k, c in zip(keys, calls) if not (Path(cache) / f"{k}.svg").is_file()]
+    futures = [(k, executor.submit(_draw, c)) for k, c in todo]
+    for k, fut in futures:
+        _store(cache, k, fut.result())
+    return len(todo)
+
+
+def prune_cache(cache: Path, keep: list[str]) -> int:
+    """Delete the cached figures not in ``keep`` (the current page's): the cache holds one
+    page's figures, not every fleet state ever drawn. Returns how many were deleted."""
+    keep_names = {f"{k}.svg" for k in keep}
+    n = 0
+    try:
+        entries = list(Path(cache).iterdir())
+    except OSError:
+        return 0
+    for p in entries:
+        if p.name not in keep_names and p.suffix == ".svg":
+            p.unlink(missing_ok=True)
+            n += 1
+    return n

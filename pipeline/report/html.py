@@ -199,8 +199,8 @@ def section_rejected(data: ReportData) -> str:
                    f"{len(data.rejected)} file(s) of the archive could not be used; the reason says what to fix.")
 
 
-def section_kt_hull_form(data: ReportData) -> str:
-    svg = fleet_figures.figure_kt_hull_form(data.kt)
+def section_kt_hull_form(data: ReportData, svgs: dict | None = None) -> str:
+    svg = _vessel_svg(svgs, "kt_hull_form", "", fleet_figures.figure_kt_hull_form, data.kt)
     intro = ("Non-dimensional Nomoto indices from the output-error fit of each zigzag trial. A fuller hull "
              "(higher C_B) usually has a larger T′ (slower to answer the rudder). Points of one vessel far "
              "apart mean its steering changed between trials (loading, speed, amplitude).")
@@ -237,6 +237,19 @@ def vessel_figure_calls(data: ReportData) -> dict[tuple[str, str], tuple]:
         chain = data.gaps[data.gaps["vessel_id"] == vid]
         if not chain.empty:
             calls[("gap_chain", vid)] = (fleet_figures.figure_gap_chain, (chain, vid))
+    return calls
+
+
+def figure_calls(data: ReportData) -> dict[tuple[str, str], tuple]:
+    """Every figure of the page, ``(kind, vessel_id or '') -> (function, args)``: the fleet-wide
+    ones (K′-T′ by hull form, IMO margins, the J ranking) and ``vessel_figure_calls``. All are
+    drawn together (``fleet_figures.render_many``: in parallel, through the figure cache)."""
+    calls = {("kt_hull_form", ""): (fleet_figures.figure_kt_hull_form, (data.kt,)),
+             ("imo_margins", ""): (fleet_figures.figure_imo_margins, (data.imo,))}
+    cons = _first_constraint(data.criterion)
+    if cons is not None:
+        calls[("j_ranking", "")] = (fleet_figures.figure_j_ranking, (j_ranking(data.criterion, cons),))
+    calls.update(vessel_figure_calls(data))
     return calls
 
 
@@ -288,7 +301,7 @@ def _verdict(imo_pass) -> str:
     return "pass" if bool(imo_pass) else "FAIL"
 
 
-def section_imo(data: ReportData) -> str:
+def section_imo(data: ReportData, svgs: dict | None = None) -> str:
     verdicts = vessel_imo_verdicts(data.imo)
     vt = table(verdicts, [("vessel_id", "vessel"), ("verdict", "IMO verdict"), ("n_pass", "trials passed"),
                           ("n_fail", "trials failed"), ("n_not_assessed", "not assessed"),
@@ -318,7 +331,8 @@ def section_imo(data: ReportData) -> str:
              "20/10, …) have no IMO limit and are not assessed.")
     return section("imo", "IMO manoeuvring margins",
                    f"<h3>Verdict per vessel</h3>{vt}"
-                   + figure(fleet_figures.figure_imo_margins(data.imo), "fig-imo-margins",
+                   + figure(_vessel_svg(svgs, "imo_margins", "", fleet_figures.figure_imo_margins, data.imo),
+                            "fig-imo-margins",
                             "IMO margin per zigzag trial." if n_limited <= fleet_figures.MAX_TRIAL_BARS else
                             f"The smallest IMO margin per vessel ({n_limited} zigzag trials with a limit: "
                             "the table below lists each).")
@@ -347,14 +361,20 @@ def j_ranking(criterion: pd.DataFrame, constraint: str = "constant_speed") -> pd
     return df
 
 
-def section_j(data: ReportData) -> str:
+def _first_constraint(criterion: pd.DataFrame) -> str | None:
+    """The constraint whose J ranking is drawn (constant speed first, then by name)."""
+    constraints = sorted(set(criterion["constraint_name"])) if len(criterion) else []
+    return min(constraints, key=lambda s: (s != "constant_speed", s)) if constraints else None
+
+
+def section_j(data: ReportData, svgs: dict | None = None) -> str:
     parts = []
     constraints = sorted(set(data.criterion["constraint_name"])) if len(data.criterion) else []
     first = True
     for cons in sorted(constraints, key=lambda s: (s != "constant_speed", s)):
         r = j_ranking(data.criterion, cons)
         if first:
-            parts.append(figure(fleet_figures.figure_j_ranking(r), "fig-j-ranking",
+            parts.append(figure(_vessel_svg(svgs, "j_ranking", "", fleet_figures.figure_j_ranking, r), "fig-j-ranking",
                                 f"Predicted J per vessel ({cons}), best first."))
             first = False
         parts.append(f"<h3>{html.escape(cons.replace('_', ' '))}</h3>")
@@ -450,16 +470,18 @@ pre{white-space:pre-wrap;background:#f6f8fa;padding:8px;border:1px solid #ddd}
 """
 
 
-def render_html(data: ReportData, out_arg: str | None = None, workers: int | None = None) -> str:
-    """The whole page as one string (pure given ``data``; the per-vessel figures drawn by
-    ``fleet_figures.render_many`` with ``workers``, the same bytes in any case)."""
+def render_html(data: ReportData, out_arg: str | None = None, workers: int | None = None,
+                cache: Path | None = None) -> str:
+    """The whole page as one string (pure given ``data``; the figures drawn by
+    ``fleet_figures.render_many`` with ``workers``, through the figure cache folder ``cache``
+    when given: the same bytes in any case)."""
     out_arg = out_arg if out_arg is not None else str(data.out_dir)
     nav = "".join(f'<a href="#{sid}">{html.escape(title)}</a>' for sid, title in SECTIONS)
-    calls = vessel_figure_calls(data)
-    svgs = dict(zip(calls, fleet_figures.render_many(list(calls.values()), workers)))
+    calls = figure_calls(data)
+    svgs = dict(zip(calls, fleet_figures.render_many(list(calls.values()), workers, cache=cache)))
     body = "".join([section_overview(data), section_checks(data), section_rejected(data),
-                    section_kt_hull_form(data), section_kt_dates(data, svgs), section_imo(data), section_j(data),
-                    section_gaps(data, svgs), section_traces(data, out_arg)])
+                    section_kt_hull_form(data, svgs), section_kt_dates(data, svgs), section_imo(data, svgs),
+                    section_j(data, svgs), section_gaps(data, svgs), section_traces(data, out_arg)])
     return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
             '<meta name="viewport" content="width=device-width, initial-scale=1">'
             "<title>seatrial fleet report</title>"
@@ -469,14 +491,34 @@ def render_html(data: ReportData, out_arg: str | None = None, workers: int | Non
             f"<nav>{nav}</nav><main>{body}</main></body></html>\n")
 
 
+def figure_cache_dir(out_dir: Path) -> Path:
+    """``OUT/report/.figures``: the figures of the last page, one SVG file per figure input."""
+    return Path(out_dir) / REPORT_DIR / fleet_figures.CACHE_DIR_NAME
+
+
+def draw_figures(con, out_dir: Path, executor) -> int:
+    """Draw the page's figures into the figure cache on ``executor`` (the run's workers, still
+    up after the phases) from the run's own connection, so that the page written after the
+    database is put in place finds them drawn. Returns how many were drawn. The page checks
+    every figure against its own inputs: a figure drawn from other inputs is not used."""
+    data = load_report_data(out_dir, con=con)
+    calls = figure_calls(data)
+    return fleet_figures.fill_cache(list(calls.values()), figure_cache_dir(out_dir), executor)
+
+
 def write_report(out_dir: Path) -> Path:
     """Write ``OUT/report/index.html`` from ``OUT/fleet.duckdb`` (read-only) and return its path.
-    Written to a temporary name and renamed, so a reader never sees half a page."""
+    Written to a temporary name and renamed, so a reader never sees half a page. The figures
+    come from the figure cache when their inputs are unchanged (a nightly run redraws only
+    the vessels it changed); the cache keeps only this page's figures."""
     out_dir = Path(out_dir)
     data = load_report_data(out_dir)
-    page = render_html(data, str(out_dir))
+    cache = figure_cache_dir(out_dir)
+    page = render_html(data, str(out_dir), cache=cache)
     target = out_dir / REPORT_DIR / REPORT_NAME
-    return write_text_atomic(target, page)
+    written = write_text_atomic(target, page)
+    fleet_figures.prune_cache(cache, [fleet_figures.figure_key(c) for c in figure_calls(data).values()])
+    return written
 
 
 def report_command(out: Path = typer.Option(Path("out"), "--out", "-o",

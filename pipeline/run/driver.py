@@ -174,7 +174,9 @@ def run(opts: RunOptions) -> RunSummary:
                 _record_run(con, summary)
             _test_kill_point("replaced")
             if opts.report:
+                t_report = time.perf_counter()
                 summary.report_path = _write_fleet_report(out, summary)
+                summary.timings["report"] = time.perf_counter() - t_report
     summary.timings["total"] = time.perf_counter() - t_start
     log.info("run %s done: %d ingested, %d rejected, %d unchanged, %d missing, exit %d (%.1f s)",
              summary.run_id, summary.ingested, summary.rejected, summary.unchanged, summary.missing,
@@ -209,13 +211,28 @@ def _write_fleet_report(out: Path, summary: RunSummary) -> str | None:
         return None
 
 
+def _draw_report_figures(con, out: Path, ex: Executor, summary: RunSummary) -> None:
+    """The fleet report's figures drawn on the run's workers, into the report's figure cache,
+    while the executor is still up (``report.html.draw_figures``); the page, written once the
+    database is in place, takes each figure whose inputs it finds unchanged. A failure here
+    is a warning: the page then draws its figures itself."""
+    t = time.perf_counter()
+    try:
+        from seatrial.report import html as fleet_report
+
+        fleet_report.draw_figures(con, out, ex)
+    except Exception as exc:  # noqa: BLE001 - the report must not fail the nightly run
+        summary.warnings.append(f"report figures not drawn on the workers: {type(exc).__name__}: {exc}")
+    summary.timings["report_figures"] = time.perf_counter() - t
+
+
 def remove_partial_files(out: Path) -> int:
     """Delete temporary files a killed run left behind (``.<name>.tmp*`` / ``.<name>...tmp``)
-    under normalized/ and traces/. Only called under the run lock, so no live writer owns
-    them. (The database copy ``.fleet.duckdb.tmp`` of a killed run is deleted by
-    ``db.open_for_writing`` before it makes the new copy.)"""
+    under normalized/, traces/ and report/ (its figure cache). Only called under the run lock,
+    so no live writer owns them. (The database copy ``.fleet.duckdb.tmp`` of a killed run is
+    deleted by ``db.open_for_writing`` before it makes the new copy.)"""
     n = 0
-    for sub in ("normalized", "traces"):
+    for sub in ("normalized", "traces", "report"):
         for p in (Path(out) / sub).rglob(".*"):
             if p.is_file() and ".tmp" in p.name:
                 p.unlink(missing_ok=True)
@@ -245,7 +262,9 @@ def _run_locked(con, entries: list[ArchiveEntry], archive: Path, out: Path, opts
             _run_phases(con, ex, diff, out, opts, summary, workers, pending)
         finally:
             con.execute("RESET threads")
-    _finish(con, out, opts)
+        _finish(con, out, opts)
+        if opts.report:
+            _draw_report_figures(con, out, ex, summary)
 
 
 # --------------------------------------------------------------------------- step 2: diff with the ledger
