@@ -391,8 +391,10 @@ def test_the_run_draws_the_figures_on_its_workers_and_the_page_takes_them(sample
     assert fleet_report.render_html(data, str(out), workers=1, cache=cache) == plain
     # the cache holds this page's figures only: one left from another fleet state goes
     (cache / ("0" * 64 + ".svg")).write_text("<svg/>")
-    fleet_report.write_report(out)
+    page = fleet_report.write_report(out).read_text(encoding="utf-8")  # written piece by piece
     assert {p.stem for p in cache.glob("*.svg")} == keys
+    stamp = re.compile(r" · generated [^<]*</p>")
+    assert stamp.sub("", page) == stamp.sub("", plain)
 
 
 def test_figure_key_follows_the_values_not_the_objects():

@@ -14,6 +14,7 @@ import multiprocessing
 import os
 import pickle
 import re
+from collections.abc import Iterator, Mapping
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
@@ -308,25 +309,67 @@ def render_many(calls: list, workers: int | None = None, cache: Path | None = No
     server (not a fork of the caller, whose DuckDB and executor threads a forked child would
     inherit mid-flight). ``cache``: a folder of figures by input (``figure_key``): a figure
     found there is read, not drawn; the ones drawn are written there."""
-    keys = [figure_key(c) for c in calls] if cache is not None else None
-    out: list[str | None] = [_cached(cache, k) for k in keys] if keys else [None] * len(calls)
-    todo = [i for i, svg in enumerate(out) if svg is None]
+    if cache is None:
+        return _draw_all(calls, workers)
+    return [v if isinstance(v, str) else v.read_text(encoding="utf-8") for v in ensure_cached(calls, cache, workers)]
+
+
+def _draw_all(calls: list, workers: int | None = None) -> list[str]:
+    return list(_drawn(calls, workers))
+
+
+def _drawn(calls: list, workers: int | None = None) -> Iterator[str]:
+    """The SVG of each call, in order, as each is drawn (a pool's results are yielded as they
+    come, so a caller that stores them holds one at a time)."""
     n = workers if workers is not None else min(len(os.sched_getaffinity(0)), 4)
-    drawn = None
-    if n > 1 and len(todo) >= PARALLEL_MIN_FIGURES:
+    done = 0
+    if n > 1 and len(calls) >= PARALLEL_MIN_FIGURES:
         try:
             ctx = multiprocessing.get_context("forkserver")
             with ProcessPoolExecutor(max_workers=n, mp_context=ctx) as ex:
-                drawn = list(ex.map(_draw, [calls[i] for i in todo], chunksize=max(1, len(todo) // (4 * n))))
+                for svg in ex.map(_draw, calls, chunksize=max(1, len(calls) // (4 * n))):
+                    yield svg
+                    done += 1
+            return
         except (OSError, BrokenProcessPool):  # no pool here (e.g. a __main__ it cannot re-import): draw here
-            drawn = None
-    if drawn is None:
-        drawn = [_draw(calls[i]) for i in todo]
-    for i, svg in zip(todo, drawn):
-        out[i] = svg
-        if keys:
-            _store(cache, keys[i], svg)
+            pass
+    for c in calls[done:]:
+        yield _draw(c)
+
+
+def ensure_cached(calls: list, cache: Path, workers: int | None = None) -> list:
+    """For each call, the path of its figure in ``cache``, drawing the missing ones
+    (``_drawn``: in parallel when there are many) and storing each as it comes; the SVG text
+    itself for a figure the cache could not store."""
+    keys = [figure_key(c) for c in calls]
+    paths = [Path(cache) / f"{k}.svg" for k in keys]
+    todo = [i for i, p in enumerate(paths) if not p.is_file()]
+    out: list = list(paths)
+    for i, svg in zip(todo, _drawn([calls[i] for i in todo], workers)):
+        if not _store(cache, keys[i], svg):
+            out[i] = svg
     return out
+
+
+class CachedFigures(Mapping):
+    """``(kind, vessel_id) -> SVG`` read from the figure cache on access (values: a path in
+    the cache, or the SVG text itself), so a page of hundreds of figures holds one at a time."""
+
+    def __init__(self, entries: dict):
+        self._entries = entries
+
+    def __getitem__(self, key):
+        v = self._entries[key]
+        return v if isinstance(v, str) else Path(v).read_text(encoding="utf-8")
+
+    def __contains__(self, key):
+        return key in self._entries
+
+    def __iter__(self):
+        return iter(self._entries)
+
+    def __len__(self):
+        return len(self._entries)
 
 
 # ---------------------------------------------------------------------------- the figure cache
@@ -384,18 +427,12 @@ def figure_key(call) -> str:
     return hashlib.sha256(_SALT + buf.getvalue()).hexdigest()
 
 
-def _cached(cache: Path, key: str) -> str | None:
-    try:
-        return (Path(cache) / f"{key}.svg").read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError):
-        return None
-
-
-def _store(cache: Path, key: str, svg: str) -> None:
+def _store(cache: Path, key: str, svg: str) -> bool:
     try:
         write_text_atomic(Path(cache) / f"{key}.svg", svg)
     except OSError:  # a cache that cannot be written only costs the next page its drawing
-        pass
+        return False
+    return True
 
 
 def fill_cache(calls: list, cache: Path, executor) -> int:

@@ -18,6 +18,7 @@ from __future__ import annotations
 import html
 import numbers
 import os
+from collections.abc import Iterable, Iterator
 from datetime import datetime
 from pathlib import Path
 
@@ -26,7 +27,7 @@ import numpy as np
 import pandas as pd
 import typer
 
-from seatrial.atomic import write_text_atomic
+from seatrial.atomic import atomic_write
 from seatrial.report import fleet_figures
 from seatrial.report.fleet_data import LOADING_COLUMNS, UNKNOWN_LOADING, ReportData, is_missing, load_report_data
 
@@ -95,8 +96,16 @@ def figure(svg: str, fig_id: str, caption: str) -> str:
 
 
 def section(sec_id: str, title: str, body: str, intro: str = "") -> str:
+    return "".join(section_chunks(sec_id, title, [body], intro))
+
+
+def section_chunks(sec_id: str, title: str, body: Iterable[str], intro: str = "") -> Iterator[str]:
+    """``section`` as pieces: a section of hundreds of figures is written piece by piece, never
+    held as one string (the page of a 5000-trial fleet is ~28 MB)."""
     p = f'<p class="intro">{html.escape(intro)}</p>' if intro else ""
-    return f'<section id="{html.escape(sec_id)}"><h2>{html.escape(title)}</h2>{p}{body}</section>'
+    yield f'<section id="{html.escape(sec_id)}"><h2>{html.escape(title)}</h2>{p}'
+    yield from body
+    yield "</section>"
 
 
 def _f(digits: int):
@@ -257,24 +266,32 @@ def _vessel_svg(svgs: dict | None, kind: str, vid: str, fn, *args) -> str:
     return svgs[(kind, vid)] if svgs is not None and (kind, vid) in svgs else fn(*args)
 
 
-def section_kt_dates(data: ReportData, svgs: dict | None = None) -> str:
-    parts = []
+def section_kt_dates(data: ReportData, svgs=None) -> str:
+    return "".join(_kt_dates_chunks(data, svgs))
+
+
+def _kt_dates_chunks(data: ReportData, svgs=None) -> Iterator[str]:
+    intro = "The trend per vessel: hull fouling, a new rudder or another loading condition show up here."
+    return section_chunks("kt-dates", "K′ and T′ over trial dates", _kt_dates_body(data, svgs), intro)
+
+
+def _kt_dates_body(data: ReportData, svgs=None) -> Iterator[str]:
     if data.loading_column is None:
-        parts.append('<p class="note" id="loading-note">The loading condition is not stored in the database '
-                     "(the trials table has no loading column), so every point is marked "
-                     f"“{UNKNOWN_LOADING}”.</p>")
-    figs = []
+        yield ('<p class="note" id="loading-note">The loading condition is not stored in the database '
+               "(the trials table has no loading column), so every point is marked "
+               f"“{UNKNOWN_LOADING}”.</p>")
+    n = 0
     for vid in data.vessels["vessel_id"]:
         d = data.kt[data.kt["vessel_id"] == vid]
         if d.empty:
             continue
-        figs.append(figure(_vessel_svg(svgs, "kt_dates", vid, fleet_figures.figure_kt_dates, d, vid),
-                           f"fig-kt-dates-{vid}",
-                            f"{vid}: K′ (left) and T′ (right) per trial date; colour = zigzag, marker = loading."))
-    parts.append(f'<div class="grid">{"".join(figs)}</div>' if figs
-                 else "<p>No zigzag trial with an identified K′, T′.</p>")
-    intro = "The trend per vessel: hull fouling, a new rudder or another loading condition show up here."
-    return section("kt-dates", "K′ and T′ over trial dates", "".join(parts), intro)
+        if n == 0:
+            yield '<div class="grid">'
+        n += 1
+        yield figure(_vessel_svg(svgs, "kt_dates", vid, fleet_figures.figure_kt_dates, d, vid),
+                     f"fig-kt-dates-{vid}",
+                     f"{vid}: K′ (left) and T′ (right) per trial date; colour = zigzag, marker = loading.")
+    yield "</div>" if n else "<p>No zigzag trial with an identified K′, T′.</p>"
 
 
 def vessel_imo_verdicts(imo: pd.DataFrame) -> pd.DataFrame:
@@ -392,29 +409,36 @@ def section_j(data: ReportData, svgs: dict | None = None) -> str:
     return section("j-ranking", "Hasegawa's J ranking", "".join(parts), intro)
 
 
-def section_gaps(data: ReportData, svgs: dict | None = None) -> str:
-    parts = []
+def section_gaps(data: ReportData, svgs=None) -> str:
+    return "".join(_gaps_chunks(data, svgs))
+
+
+def _gaps_chunks(data: ReportData, svgs=None) -> Iterator[str]:
+    intro = ("Where the first-order Nomoto model misses the measured heading, and which physical effect closes "
+             "the gap: the base model (step 0), then each effect the workflow found significant, in order.")
+    return section_chunks("model-gaps", "Model-gap chains", _gaps_body(data, svgs), intro)
+
+
+def _gaps_body(data: ReportData, svgs=None) -> Iterator[str]:
+    n = 0
     for vid in data.vessels["vessel_id"]:
         chain = data.gaps[data.gaps["vessel_id"] == vid]
         if chain.empty and vid not in data.narratives:
             continue
-        parts.append(f'<h3 id="gaps-{html.escape(vid)}">{html.escape(vid)}</h3>')
+        n += 1
+        yield f'<h3 id="gaps-{html.escape(vid)}">{html.escape(vid)}</h3>'
         if not chain.empty:
-            parts.append(figure(_vessel_svg(svgs, "gap_chain", vid, fleet_figures.figure_gap_chain, chain, vid),
-                                f"fig-gaps-{vid}",
-                                f"{vid}: heading RMS error before and after each step."))
-            parts.append(table(chain, [("step", "step"), ("effect", "effect"), ("gap_before_deg", "gap before [deg]"),
-                                       ("gap_after_deg", "gap after [deg]"), ("delta_bic", "ΔBIC"),
-                                       ("explanation", "why")],
-                               fmt={"gap_before_deg": _f(2), "gap_after_deg": _f(2), "delta_bic": _f(1)}))
+            yield figure(_vessel_svg(svgs, "gap_chain", vid, fleet_figures.figure_gap_chain, chain, vid),
+                         f"fig-gaps-{vid}", f"{vid}: heading RMS error before and after each step.")
+            yield table(chain, [("step", "step"), ("effect", "effect"), ("gap_before_deg", "gap before [deg]"),
+                                ("gap_after_deg", "gap after [deg]"), ("delta_bic", "ΔBIC"),
+                                ("explanation", "why")],
+                        fmt={"gap_before_deg": _f(2), "gap_after_deg": _f(2), "delta_bic": _f(1)})
         if vid in data.narratives:
-            parts.append("<details><summary>narrative</summary>"
-                         f"<pre>{html.escape(data.narratives[vid])}</pre></details>")
-    if not parts:
-        parts.append("<p>No model-gap chain (run without --no-gaps).</p>")
-    intro = ("Where the first-order Nomoto model misses the measured heading, and which physical effect closes "
-             "the gap: the base model (step 0), then each effect the workflow found significant, in order.")
-    return section("model-gaps", "Model-gap chains", "".join(parts), intro)
+            yield ("<details><summary>narrative</summary>"
+                   f"<pre>{html.escape(data.narratives[vid])}</pre></details>")
+    if not n:
+        yield "<p>No model-gap chain (run without --no-gaps).</p>"
 
 
 def section_traces(data: ReportData, out_arg: str) -> str:
@@ -475,20 +499,32 @@ def render_html(data: ReportData, out_arg: str | None = None, workers: int | Non
     """The whole page as one string (pure given ``data``; the figures drawn by
     ``fleet_figures.render_many`` with ``workers``, through the figure cache folder ``cache``
     when given: the same bytes in any case)."""
-    out_arg = out_arg if out_arg is not None else str(data.out_dir)
-    nav = "".join(f'<a href="#{sid}">{html.escape(title)}</a>' for sid, title in SECTIONS)
     calls = figure_calls(data)
     svgs = dict(zip(calls, fleet_figures.render_many(list(calls.values()), workers, cache=cache)))
-    body = "".join([section_overview(data), section_checks(data), section_rejected(data),
-                    section_kt_hull_form(data, svgs), section_kt_dates(data, svgs), section_imo(data, svgs),
-                    section_j(data, svgs), section_gaps(data, svgs), section_traces(data, out_arg)])
-    return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
-            '<meta name="viewport" content="width=device-width, initial-scale=1">'
-            "<title>seatrial fleet report</title>"
-            f"<style>{CSS}</style></head><body>"
-            f"<header><h1>seatrial fleet report</h1><p>{html.escape(out_arg)} · generated "
-            f"{html.escape(data.generated_utc)}</p></header>"
-            f"<nav>{nav}</nav><main>{body}</main></body></html>\n")
+    return "".join(page_chunks(data, out_arg, svgs))
+
+
+def page_chunks(data: ReportData, out_arg: str | None, svgs) -> Iterator[str]:
+    """The page in pieces, in order (``render_html`` joins them, ``write_report`` writes them one
+    by one); ``svgs``: ``(kind, vessel_id) -> SVG`` (a dict, or ``fleet_figures.CachedFigures``)."""
+    out_arg = out_arg if out_arg is not None else str(data.out_dir)
+    nav = "".join(f'<a href="#{sid}">{html.escape(title)}</a>' for sid, title in SECTIONS)
+    yield ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
+           '<meta name="viewport" content="width=device-width, initial-scale=1">'
+           "<title>seatrial fleet report</title>"
+           f"<style>{CSS}</style></head><body>"
+           f"<header><h1>seatrial fleet report</h1><p>{html.escape(out_arg)} · generated "
+           f"{html.escape(data.generated_utc)}</p></header>"
+           f"<nav>{nav}</nav><main>")
+    for part in (section_overview(data), section_checks(data), section_rejected(data),
+                 section_kt_hull_form(data, svgs)):
+        yield part
+    yield from _kt_dates_chunks(data, svgs)
+    yield section_imo(data, svgs)
+    yield section_j(data, svgs)
+    yield from _gaps_chunks(data, svgs)
+    yield section_traces(data, out_arg)
+    yield "</main></body></html>\n"
 
 
 def figure_cache_dir(out_dir: Path) -> Path:
@@ -510,14 +546,22 @@ def write_report(out_dir: Path) -> Path:
     """Write ``OUT/report/index.html`` from ``OUT/fleet.duckdb`` (read-only) and return its path.
     Written to a temporary name and renamed, so a reader never sees half a page. The figures
     come from the figure cache when their inputs are unchanged (a nightly run redraws only
-    the vessels it changed); the cache keeps only this page's figures."""
+    the vessels it changed); the cache keeps only this page's figures. The page is written
+    piece by piece and each figure read from the cache as it is written, so the memory this
+    takes does not grow with the fleet (measured: see docs/report.md)."""
     out_dir = Path(out_dir)
     data = load_report_data(out_dir)
     cache = figure_cache_dir(out_dir)
-    page = render_html(data, str(out_dir), cache=cache)
-    target = out_dir / REPORT_DIR / REPORT_NAME
-    written = write_text_atomic(target, page)
-    fleet_figures.prune_cache(cache, [fleet_figures.figure_key(c) for c in figure_calls(data).values()])
+    calls = figure_calls(data)
+    svgs = fleet_figures.CachedFigures(dict(zip(calls, fleet_figures.ensure_cached(list(calls.values()), cache))))
+
+    def write(tmp: Path) -> None:
+        with open(tmp, "w", encoding="utf-8") as fh:
+            for chunk in page_chunks(data, str(out_dir), svgs):
+                fh.write(chunk)
+
+    written = atomic_write(out_dir / REPORT_DIR / REPORT_NAME, write)
+    fleet_figures.prune_cache(cache, [fleet_figures.figure_key(c) for c in calls.values()])
     return written
 
 
