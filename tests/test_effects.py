@@ -143,3 +143,101 @@ def test_a_runaway_integrator_copy_is_non_finite_without_a_warning():
         psi, r = etd_cells(1.0, ubar, np.array([-0.5, 0.05]), np.array([-2.0, 20.0]),
                            np.array([0.01, 0.01]), np.array([1.0, 0.0]))
     assert not np.isfinite(psi[0, -1]) and np.all(np.isfinite(psi[1]))
+
+
+# ---- the compiled cell cores (seatrial.physics._cells_fast, issue #14 item 1) -----------------
+# The truth is the NumPy path of seatrial.physics.cells (lfilter and the NumPy loop of etd_cells,
+# the code before the kernels): the kernels must give the same doubles bit for bit, or the model
+# gaps of a fleet would move (the workflow's choices follow least_squares' path, which amplifies
+# round-off).
+
+
+def _cores_available():
+    from seatrial.physics import cells
+
+    if cells._kernels() is None:
+        pytest.fail(f"numba is a core dependency; the compiled cell cores are missing: {cells.COMPILED_ERROR}")
+    return cells
+
+
+def test_compiled_first_and_second_order_cores_equal_lfilter_bit_for_bit():
+    cells = _cores_available()
+    rng = np.random.default_rng(14)
+    for _ in range(60):
+        R, M = int(rng.integers(1, 12)), int(rng.integers(1, 900))
+        u = rng.normal(0.0, 10.0, (R, M))
+        Kx, Tx, h = rng.uniform(0.01, 0.5), rng.uniform(1.0, 200.0), float(rng.choice([0.5, 1.0, 4.0]))
+        r0 = rng.normal(0.0, 1.0, R)
+        for args in [(h, u, Kx, Tx, r0), (h, u, Kx, Tx, 0.0), (h, u, Kx, Tx, r0, np.cumsum(u, axis=-1))]:
+            for a, b in zip(cells.simulate_cells(*args, compiled=False), cells.simulate_cells(*args, compiled=True)):
+                assert a.shape == b.shape and np.array_equal(a, b)
+        T2, T3 = rng.uniform(0.1, 20.0), rng.uniform(0.0, 20.0)
+        for a, b in zip(cells.simulate_cells_second_order(h, u, Kx, Tx, T2, T3, r0, compiled=False),
+                        cells.simulate_cells_second_order(h, u, Kx, Tx, T2, T3, r0, compiled=True)):
+            assert np.array_equal(a, b)
+    # leading batch axes and a 1-D input keep their shapes
+    u3, r03 = rng.normal(0.0, 5.0, (3, 4, 50)), rng.normal(size=(3, 4))
+    for a, b in zip(cells.simulate_cells(1.0, u3, K, T, r03, compiled=False),
+                    cells.simulate_cells(1.0, u3, K, T, r03, compiled=True)):
+        assert a.shape == b.shape == (3, 4, 51) and np.array_equal(a, b)
+    for f in (cells.simulate_cells, lambda *a, **k: cells.simulate_cells_second_order(*a[:4], 3.0, 1.0, *a[4:], **k)):
+        for a, b in zip(f(1.0, u3[0, 0], K, T, 0.3, compiled=False), f(1.0, u3[0, 0], K, T, 0.3, compiled=True)):
+            assert a.shape == b.shape == (51,) and np.array_equal(a, b)
+
+
+def test_compiled_exponential_integrator_equals_numpy_bit_for_bit():
+    """Every branch of etd_cells (linear, speed gain, cubic with one and with several sub-steps,
+    course-unstable copies that overflow to inf/nan) compiled and in NumPy."""
+    cells = _cores_available()
+    rng = np.random.default_rng(7)
+    n_nonfinite = 0
+    for it in range(120):
+        R, M = int(rng.integers(1, 12)), int(rng.integers(1, 600))
+        u = rng.normal(0.0, 10.0, (R, M))
+        sgn = -1.0 if it % 3 == 0 else 1.0
+        Kb, Tb = sgn * rng.uniform(0.01, 0.5, R), sgn * rng.uniform(1.0, 200.0, R)
+        al = sgn * rng.uniform(0.0, 2.0, R) * (it % 5 != 0) * (10.0 if it % 7 == 0 else 1.0)
+        g = rng.uniform(0.6, 1.1, (R, M)) if it % 2 else None
+        ns = int((1, 1, 2, 5, 16)[it % 5])
+        r0 = rng.normal(0.0, 1.0, R)
+        a = cells.etd_cells(1.0, u, Kb, Tb, al, r0, g, ns, compiled=False)
+        b = cells.etd_cells(1.0, u, Kb, Tb, al, r0, g, ns, compiled=True)
+        for x, y in zip(a, b):
+            assert np.array_equal(x, y, equal_nan=True)
+        n_nonfinite += not np.all(np.isfinite(a[0]))
+    # a runaway course-unstable copy next to a stable one (test_a_runaway_integrator_copy_...)
+    for ns in (1, 3):
+        args = (1.0, np.full((2, 4000), 10.0), np.array([-0.5, 0.05]), np.array([-2.0, 20.0]),
+                np.array([0.01, 0.01]), np.array([1.0, 0.0]), None, ns)
+        a, b = cells.etd_cells(*args, compiled=False), cells.etd_cells(*args, compiled=True)
+        for x, y in zip(a, b):
+            assert np.array_equal(x, y, equal_nan=True)
+        n_nonfinite += not np.all(np.isfinite(a[0]))
+    assert n_nonfinite >= 2  # the overflowing rows were exercised
+
+
+def test_the_fit_runs_on_the_compiled_cores(monkeypatch):
+    """The mechanism of the speed-up: a Problem's simulations go through the kernels (LTI first and
+    second order, the cubic and speed-scaled integrator), counted here."""
+    cells = _cores_available()
+    from seatrial.physics import _cells_fast
+    from seatrial.physics import gap_fit as gf
+
+    calls = {}
+    for name in ("first_order_cells", "second_order_cells", "etd_rate_linear", "etd_rate_cubic1", "etd_rate_cubic"):
+        real = getattr(_cells_fast, name)
+        monkeypatch.setattr(_cells_fast, name, lambda *a, _r=real, _n=name: calls.__setitem__(_n, calls.get(_n, 0) + 1)
+                            or _r(*a))
+    rng = np.random.default_rng(2)
+    t = np.arange(201.0)
+    rud = np.where(np.sin(t / 25.0) > 0, 10.0, -10.0)
+    tr = gf.Trial("t0", t, np.cumsum(rud) * 0.01, rud[:-1], t, rud, np.zeros(t.size),
+                  1.0 - 0.001 * t[:-1], True, t, 10.0, 10.0, 1, 0.0, 0.0, np.array([0]), np.array([1]))
+    for effects, key in [((), "first_order_cells"), (("second_order",), "second_order_cells"),
+                         (("speed_loss",), "etd_rate_linear"), (("nonlinear_damping",), "etd_rate_cubic1")]:
+        prob = gf.Problem(gf.Spec(effects), [tr], 1.0, sub_frac=10.0)
+        p = {"K": 0.1, "T": 20.0, "T2_s": 2.0, "T3_s": 1.0, "exponent": 1.0, "alpha_s2_deg2": 0.01, "r0_0": 0.0}
+        prob.simulate([np.array([p[n] for n in prob.tnames])])
+        assert calls.get(key, 0) == 1, (effects, calls)
+    cells.etd_cells(1.0, rng.normal(size=(2, 30)), [K, K], [T, T], [0.3, 0.3], [0.0, 0.0], n_sub=4)
+    assert calls.get("etd_rate_cubic") == 1

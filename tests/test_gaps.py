@@ -441,3 +441,29 @@ def test_linear_core_jacobian_moves_k_without_simulating(effects, monkeypatch):
     # K: the exact derivative of a linear function against its forward difference (round-off of
     # a step of 1.5e-8)
     np.testing.assert_allclose(J[:, 0], J_ref[:, 0], rtol=0, atol=1e-5 * np.abs(J_ref[:, 0]).max())
+
+
+@pytest.mark.parametrize("effect, magnitude, seed", [("speed_loss", 0.2, 11), (("nonlinear_damping", "second_order"), (0.3, 4.0), 3)])
+def test_compiled_cores_leave_every_row_and_the_narrative_unchanged(effect, magnitude, seed, monkeypatch):
+    """The workflow on the compiled cell cores (seatrial.physics._cells_fast, issue #14 item 1) and on
+    the NumPy ones (the code before them; SEATRIAL_CELLS_NUMPY=1): the same rows, bit for bit, and the
+    same narrative. The vessels try every core (first and second order, dead time, the speed-scaled
+    and the cubic integrators)."""
+    from seatrial.physics import cells
+
+    if cells._kernels() is None:
+        pytest.fail(f"numba is a core dependency; the compiled cell cores are missing: {cells.COMPILED_ERROR}")
+    vessel, trials = synthetic_vessel(effect, magnitude, seed)
+    fast = vessel_gaps(vessel, trials)
+    monkeypatch.setattr(cells, "_FAST", False)
+    slow = vessel_gaps(vessel, trials)
+    assert fast.effects == slow.effects and fast.effects
+    assert fast.narrative == slow.narrative
+    assert len(fast.rows) == len(slow.rows)
+    for a, b in zip(fast.rows, slow.rows):
+        assert a.keys() == b.keys()
+        for k in a:
+            assert (a[k] == b[k]) or (a[k] != a[k] and b[k] != b[k]), (k, a[k], b[k])
+    for tid in fast.simulations:
+        for kind in fast.simulations[tid]:
+            assert np.array_equal(fast.simulations[tid][kind], slow.simulations[tid][kind])

@@ -12,9 +12,51 @@ Pure and vectorised over leading batch axes; angles [deg], times [s]. Re-exporte
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
 from scipy.signal import lfilter
+
+#: The compiled recurrences (:mod:`seatrial.physics._cells_fast`): None until the first call of a
+#: core (:func:`_kernels`), then the module, or False when numba is not there, cannot compile, or
+#: ``SEATRIAL_CELLS_NUMPY=1`` is set (the NumPy path below, the same numbers bit for bit).
+_FAST = None
+COMPILED_ERROR: str | None = None
+
+
+def _kernels():
+    """The compiled kernels module, or None for the NumPy path (loaded once per process)."""
+    global _FAST, COMPILED_ERROR
+    if _FAST is None:
+        if os.environ.get("SEATRIAL_CELLS_NUMPY", "") not in ("", "0"):
+            _FAST, COMPILED_ERROR = False, "SEATRIAL_CELLS_NUMPY is set"
+        else:
+            try:
+                from seatrial.physics import _cells_fast
+
+                _cells_fast.warm_up()
+                _FAST = _cells_fast
+            except Exception as exc:  # no numba, or it cannot compile here: the NumPy path
+                _FAST, COMPILED_ERROR = False, f"{type(exc).__name__}: {exc}"
+    return _FAST or None
+
+
+def _use(compiled: bool | None):
+    """The kernels for ``compiled`` (None: when available; False: never; True: required)."""
+    if compiled is False:
+        return None
+    k = _kernels()
+    if k is None and compiled:
+        raise RuntimeError(f"the compiled cell cores are not available: {COMPILED_ERROR}")
+    return k
+
+
+def _w(x: np.ndarray) -> np.ndarray:
+    """x as a writeable C-contiguous float64 array (a copy only when it is not one): the one
+    array type the kernels are compiled for."""
+    if x.dtype == np.float64 and x.flags.c_contiguous and x.flags.writeable:
+        return x
+    return np.array(x, dtype=np.float64, order="C")
 
 
 def second_order_split(K: float, T1: float, T2: float, T3: float) -> tuple[float, float, float, float]:
@@ -71,7 +113,8 @@ def cell_average(t_nodes: np.ndarray, t_raw: np.ndarray, x_raw: np.ndarray,
 
 def simulate_cells(h: float, ubar: np.ndarray, K: float, T: float,
                    r0_deg_s: np.ndarray | float = 0.0,
-                   cum_u: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                   cum_u: np.ndarray | None = None,
+                   compiled: bool | None = None) -> tuple[np.ndarray, np.ndarray]:
     """First-order Nomoto ``T r' + r = K u`` for an input constant over each cell.
 
     Exact (zero-order hold of the cell means): ``a = exp(-h/T)``,
@@ -79,13 +122,24 @@ def simulate_cells(h: float, ubar: np.ndarray, K: float, T: float,
     h [s]; ubar (..., n-1) cell means [deg]; K [1/s]; T [s]; r0_deg_s broadcastable
     to ubar.shape[:-1] [deg/s]. Returns psi (..., n) from 0 [deg] and r (..., n) [deg/s].
     Vectorised over leading (batch) axes: one lfilter call. ``cum_u``: ``np.cumsum(ubar, axis=-1)``
-    when the caller has it (a fit simulates the same input with many K, T).
+    when the caller has it (a fit simulates the same input with many K, T). ``compiled``: the
+    recurrence by the numba kernel (:mod:`seatrial.physics._cells_fast`, bit-identical to
+    ``lfilter``; None: when numba is available) or by ``lfilter`` (False).
     """
     u = np.asarray(ubar, dtype=float)
     a = math.exp(-h / T)
     r0 = np.broadcast_to(np.asarray(r0_deg_s, dtype=float), u.shape[:-1])
+    b0 = K * (-math.expm1(-h / T))
+    fast = _use(compiled) if u.ndim >= 1 and u.shape[-1] > 0 else None
+    if fast is not None:
+        cs = np.cumsum(u, axis=-1) if cum_u is None else cum_u
+        shape = u.shape[:-1] + (u.shape[-1] + 1,)
+        u2, cs2 = _w(u.reshape(-1, u.shape[-1])), _w(np.asarray(cs, dtype=float).reshape(-1, u.shape[-1]))
+        psi, r = np.empty((u2.shape[0], shape[-1])), np.empty((u2.shape[0], shape[-1]))
+        fast.first_order_cells(u2, cs2, a, float(b0), float(K * h), float(T), _w(r0.reshape(-1)), psi, r)
+        return psi.reshape(shape), r.reshape(shape)
     # y[k] = r[k+1]: y[k] = a y[k-1] + K (1 - a) u[k], y[-1] = r0
-    rr, _ = lfilter([K * (-math.expm1(-h / T))], [1.0, -a], u, axis=-1, zi=(a * r0)[..., None])
+    rr, _ = lfilter([b0], [1.0, -a], u, axis=-1, zi=(a * r0)[..., None])
     r = np.concatenate([r0[..., None], rr], axis=-1)
     psi = np.zeros(r.shape)
     psi[..., 1:] = K * h * (np.cumsum(u, axis=-1) if cum_u is None else cum_u)
@@ -93,21 +147,33 @@ def simulate_cells(h: float, ubar: np.ndarray, K: float, T: float,
     return psi, r
 
 
-def simulate_cells_second_order(h, ubar, K, T1, T2, T3, r0_deg_s=0.0, cum_u=None):
+def simulate_cells_second_order(h, ubar, K, T1, T2, T3, r0_deg_s=0.0, cum_u=None, compiled=None):
     """Nomoto's second-order model for cell-constant input: two exact first-order
     branches (:func:`second_order_split`), the initial yaw rate on the T1 branch.
     Returns (psi from 0 [deg], r [deg/s]), shapes as :func:`simulate_cells`."""
     K1, Ta, K2, Tb = second_order_split(K, T1, T2, T3)
     if cum_u is None:
         cum_u = np.cumsum(np.asarray(ubar, dtype=float), axis=-1)
-    pa, ra = simulate_cells(h, ubar, K1, Ta, r0_deg_s, cum_u)
-    pb, rb = simulate_cells(h, ubar, K2, Tb, 0.0, cum_u)
+    u = np.asarray(ubar, dtype=float)
+    fast = _use(compiled) if u.ndim >= 1 and u.shape[-1] > 0 else None
+    if fast is not None:  # both branches in one pass, summed as pa + pb, ra + rb
+        M = u.shape[-1]
+        shape = u.shape[:-1] + (M + 1,)
+        r0 = np.broadcast_to(np.asarray(r0_deg_s, dtype=float), u.shape[:-1])
+        u2, cs2 = _w(u.reshape(-1, M)), _w(np.asarray(cum_u, dtype=float).reshape(-1, M))
+        psi, r = np.empty((u2.shape[0], M + 1)), np.empty((u2.shape[0], M + 1))
+        fast.second_order_cells(u2, cs2, math.exp(-h / Ta), float(K1 * (-math.expm1(-h / Ta))), float(K1 * h),
+                                float(Ta), math.exp(-h / Tb), float(K2 * (-math.expm1(-h / Tb))), float(K2 * h),
+                                float(Tb), _w(r0.reshape(-1)), psi, r)
+        return psi.reshape(shape), r.reshape(shape)
+    pa, ra = simulate_cells(h, ubar, K1, Ta, r0_deg_s, cum_u, compiled)
+    pb, rb = simulate_cells(h, ubar, K2, Tb, 0.0, cum_u, compiled)
     return pa + pb, ra + rb
 
 
 def etd_cells(h: float, ubar: np.ndarray, K: np.ndarray, T: np.ndarray, alpha: np.ndarray,
               r0_deg_s: np.ndarray, gain: np.ndarray | None = None,
-              n_sub: int = 1) -> tuple[np.ndarray, np.ndarray]:
+              n_sub: int = 1, compiled: bool | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Batched exponential integrator of Norrbin's ``T r' + r + alpha r^3 = K u``
     with cell-constant input u and optional cell-constant speed factor.
 
@@ -137,12 +203,15 @@ def etd_cells(h: float, ubar: np.ndarray, K: np.ndarray, T: np.ndarray, alpha: n
     A trial point far from the data (a large alpha, or a course-unstable copy whose
     yaw rate runs away) can overflow: its rows become inf/nan, with no warning printed
     (the fitter rejects a non-finite residual as it rejects any worse step).
+
+    ``compiled``: the loop over cells by the numba kernels (:mod:`seatrial.physics._cells_fast`,
+    bit-identical; None: when numba is available) or by NumPy (False).
     """
     with np.errstate(over="ignore", invalid="ignore"):
-        return _etd_cells(h, ubar, K, T, alpha, r0_deg_s, gain, n_sub)
+        return _etd_cells(h, ubar, K, T, alpha, r0_deg_s, gain, n_sub, _use(compiled))
 
 
-def _etd_cells(h, ubar, K, T, alpha, r0_deg_s, gain, n_sub):
+def _etd_cells(h, ubar, K, T, alpha, r0_deg_s, gain, n_sub, fast=None):
     u = np.asarray(ubar, dtype=float)
     B, m = u.shape
     K = np.broadcast_to(np.asarray(K, dtype=float), (B,))
@@ -173,7 +242,23 @@ def _etd_cells(h, ubar, K, T, alpha, r0_deg_s, gain, n_sub):
     rk = np.array(np.broadcast_to(np.asarray(r0_deg_s, dtype=float), (B,)), dtype=float)
     r[0] = rk
     cubic = bool(np.any(al != 0.0))
-    if cubic:
+    if fast is not None and m > 0:
+        a, cmix, amix = _w(a), _w(cmix), _w(amix)
+        if cubic:
+            alw = _w(alw)
+            if n_sub == 1:
+                fast.etd_rate_cubic1(a, cmix, amix, alw, rk, r)
+                r3_all = r * r
+                r3_all *= r
+                S = r3_all[:-1] + r3_all[1:]
+            else:
+                S = np.empty((m, B))
+                fast.etd_rate_cubic(a, cmix, amix, alw, rk, int(n_sub), r, S)
+            d = n_sub * ch - Tk * (r[1:] - r[:-1]) - hal * S
+        else:
+            fast.etd_rate_linear(a, cmix, rk, int(n_sub), r)
+            d = n_sub * ch - Tk * (r[1:] - r[:-1])
+    elif cubic:
         r3 = rk * rk * rk
         x = np.empty(B)
         x3 = np.empty(B)

@@ -23,8 +23,13 @@ import numpy as np
 from scipy.optimize import least_squares
 from scipy.signal import lfilter
 
+from seatrial.physics import cells as _cells
 from seatrial.physics import effects as fx
 
+# the compiled cell cores (seatrial.physics._cells_fast: numba compiles or loads them from its cache
+# here, once per process; the executor's workers import the stages at start, so no vessel pays for
+# it). Without numba, or with SEATRIAL_CELLS_NUMPY=1, the NumPy cores run: the same numbers.
+_cells._kernels()
 # least_squares' ``workers`` map (scipy >= 1.16; pyproject allows 1.13): without it every
 # forward-difference copy is simulated (the same Jacobian to round-off, see Problem.fd_map)
 _LSQ_WORKERS = "workers" in inspect.signature(least_squares).parameters
