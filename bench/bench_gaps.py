@@ -83,15 +83,14 @@ def time_archive(n_trials: int, seeds, rate_hz: float = 10.0, duration_s: float 
     return out
 
 
-def time_fleet(n_vessels: int, seed: int = 11) -> list[float]:
-    """CPU time per vessel of the nightly fleet's vessels (issue #14: ``simulate_fleet(root, N, 20,
-    seed, rate_hz=10, duration_s=900, formats=["nmea_tag"])``, its first ``n_vessels``: 17 zigzags
-    each, effects of FLEET_EFFECTS), ingested and detected as a run does; only vessel_gaps timed."""
+def fleet_vessels(n_vessels: int, seed: int = 11) -> list[tuple]:
+    """(vessel, trials) of the nightly fleet's first ``n_vessels`` vessels (issue #14:
+    ``simulate_fleet(root, N, 20, seed, rate_hz=10, duration_s=900, formats=["nmea_tag"])``: 17 zigzags
+    each, effects of FLEET_EFFECTS), ingested and detected as a run does; trials as vessel_gaps takes them."""
     import tempfile
     from pathlib import Path
 
     from seatrial import detect
-    from seatrial.gaps import vessel_gaps
     from seatrial.ingest import ingest_file
     from seatrial.sim.simulate import simulate_fleet
     from seatrial.vessel import load_sidecar, load_vessel
@@ -108,10 +107,107 @@ def time_fleet(n_vessels: int, seed: int = 11) -> list[float]:
                 meta = load_sidecar(side) if side.exists() else None
                 frame = ingest_file(path, vessel, meta).frame
                 trials.append((r["trial_id"], frame, detect.detect_trial(frame, vessel, meta)))
-            t0 = time.process_time()
-            vessel_gaps(vessel, trials)
-            out.append(time.process_time() - t0)
+            out.append((vessel, trials))
     return out
+
+
+def time_fleet(n_vessels: int, seed: int = 11, vessels: list | None = None) -> list[float]:
+    """CPU time per vessel of the nightly fleet's vessels (:func:`fleet_vessels`); only vessel_gaps timed."""
+    from seatrial.gaps import vessel_gaps
+
+    out = []
+    for vessel, trials in vessels if vessels is not None else fleet_vessels(n_vessels, seed):
+        t0 = time.process_time()
+        vessel_gaps(vessel, trials)
+        out.append(time.process_time() - t0)
+    return out
+
+
+#: main before the compiled cell cores (issue #14 item 1): the reference of :func:`cpu_ratio`
+BASE_REV = "61bfee8934554eba1c9a1222a8954e9a7dc51155"
+#: the modules of the model-gap step that a revision's copy replaces (pipeline/<name>.py), in import order
+GAP_MODULES = ("physics.cells", "physics.plants", "physics.effects", "physics.gap_fit", "gaps")
+
+
+def gaps_at_revision(rev: str = BASE_REV):
+    """``seatrial.gaps`` as of git revision ``rev``, loaded beside the current one: its modules of
+    :data:`GAP_MODULES` from ``git show rev:pipeline/...``, executed under their own names with
+    sys.modules and the package attributes swapped for the time of the import (so its gap_fit uses
+    its effects and cells), then restored. Everything else (identify, detect, ...) is shared.
+    Raises RuntimeError when the revision cannot be read (no git, a shallow clone)."""
+    import importlib.util
+    import subprocess
+    import tempfile
+    from pathlib import Path
+
+    import seatrial
+    import seatrial.gaps  # noqa: F401 - the current modules first: they are what is restored
+    import seatrial.physics
+
+    root = Path(__file__).resolve().parents[1]
+    tmp = Path(tempfile.mkdtemp(prefix="seatrial-gaps-"))
+    for name in GAP_MODULES:
+        rel = "pipeline/" + name.replace(".", "/") + ".py"
+        res = subprocess.run(["git", "-C", str(root), "show", f"{rev}:{rel}"], capture_output=True, text=True)
+        if res.returncode != 0:
+            raise RuntimeError(f"cannot read {rel} at {rev}: {res.stderr.strip()}")
+        (tmp / (name + ".py")).write_text(res.stdout)
+    full = ["seatrial." + n for n in GAP_MODULES]
+    saved = {n: sys.modules.get(n) for n in full}
+    attrs = {n: getattr(sys.modules[n.rpartition(".")[0]], n.rpartition(".")[2], None) for n in full}
+    mod = None
+    try:
+        for n, short in zip(full, GAP_MODULES):
+            spec = importlib.util.spec_from_file_location(n, tmp / (short + ".py"))
+            mod = importlib.util.module_from_spec(spec)
+            sys.modules[n] = mod
+            setattr(sys.modules[n.rpartition(".")[0]], n.rpartition(".")[2], mod)
+            spec.loader.exec_module(mod)
+    finally:
+        for n in full:
+            if saved[n] is None:
+                sys.modules.pop(n, None)
+            else:
+                sys.modules[n] = saved[n]
+            setattr(sys.modules[n.rpartition(".")[0]], n.rpartition(".")[2], attrs[n])
+    return mod
+
+
+def _same_report(a, b) -> bool:
+    """The two GapReports' rows (NaN equal to NaN), narratives and simulations are identical."""
+    if a.narrative != b.narrative or a.effects != b.effects or len(a.rows) != len(b.rows):
+        return False
+    for ra, rb in zip(a.rows, b.rows):
+        if ra.keys() != rb.keys() or any(not (ra[k] == rb[k] or (ra[k] != ra[k] and rb[k] != rb[k])) for k in ra):
+            return False
+    return all(np.array_equal(a.simulations[t][k], b.simulations[t][k]) for t in a.simulations for k in a.simulations[t])
+
+
+def cpu_ratio(vessels: list, rounds: int, rev: str = BASE_REV) -> dict:
+    """CPU (time.process_time) of vessel_gaps per round over ``vessels``, the code at ``rev``
+    (:func:`gaps_at_revision`) against the current one, alternating per vessel in one process
+    (which goes first alternates per round: the machine is shared, so medians of rounds).
+    Returns the medians [s], their ratio old/new, the per-round figures, and whether every
+    vessel's rows, narrative and simulations were identical."""
+    from seatrial import gaps as new
+
+    old = gaps_at_revision(rev)
+    per = {"old": [], "new": []}
+    same = True
+    for r in range(rounds):
+        tot = {"old": 0.0, "new": 0.0}
+        order = (("old", old), ("new", new)) if r % 2 == 0 else (("new", new), ("old", old))
+        for vessel, trials in vessels:
+            rep = {}
+            for name, mod in order:
+                t0 = time.process_time()
+                rep[name] = mod.vessel_gaps(vessel, trials)
+                tot[name] += time.process_time() - t0
+            same = same and _same_report(rep["old"], rep["new"])
+        per["old"].append(tot["old"]); per["new"].append(tot["new"])
+    mo, mn = float(np.median(per["old"])), float(np.median(per["new"]))
+    return {"old_s": mo, "new_s": mn, "ratio": mo / mn, "rounds_old_s": per["old"], "rounds_new_s": per["new"],
+            "identical": same, "rev": rev}
 
 
 def main(n_seeds: int | None = None, n_null: int | None = None, quick: bool = False) -> list[dict]:
@@ -196,12 +292,25 @@ def main(n_seeds: int | None = None, n_null: int | None = None, quick: bool = Fa
         figs.append(figure(f"gaps.time_per_vessel.{n_tr}_zigzags_15min_10hz.median", float(np.median(ta)), "s",
                            clock="process CPU", n=len(ta), max=float(ta.max()), blas_threads=1,
                            vessels="cargo-a, delta_r 0 / 0.3 (time_archive)"))
-    tf = np.asarray(time_fleet(2 if quick else 5))
+    fleet = fleet_vessels(2 if quick else 10)
+    tf = np.asarray(time_fleet(len(fleet), vessels=fleet))
     print(f"time per vessel (fleet vessels, 17 zigzags x 15 min at 10 Hz, CPU, one BLAS thread): "
           f"median {np.median(tf):.2f} s, max {tf.max():.2f} s", flush=True)
     figs.append(figure("gaps.time_per_vessel.fleet_17_zigzags_15min_10hz.median", float(np.median(tf)), "s",
                        clock="process CPU", n=len(tf), max=float(tf.max()), blas_threads=1,
                        vessels="simulate_fleet(seed 11, nmea_tag) first vessels (time_fleet)"))
+    try:
+        cr = cpu_ratio(fleet, 2 if quick else 5)
+    except RuntimeError as exc:  # no git history here: the ratio cannot be measured
+        print(f"CPU ratio against {BASE_REV[:10]}: not measured ({exc})")
+    else:
+        print(f"vessel_gaps CPU on {len(fleet)} fleet vessels, {BASE_REV[:10]} (NumPy cell cores) / now, "
+              f"same process, alternating, median of {len(cr['rounds_new_s'])} rounds: "
+              f"{cr['old_s']:.2f} s / {cr['new_s']:.2f} s = {cr['ratio']:.2f}x; rows, narratives and "
+              f"simulations {'identical' if cr['identical'] else 'DIFFER'}", flush=True)
+        figs.append(figure("gaps.cpu_ratio_vs_base.fleet_17_zigzags_15min_10hz", cr["ratio"], "x",
+                           clock="process CPU", n=len(fleet), rounds=len(cr["rounds_new_s"]), base_rev=BASE_REV,
+                           old_s=cr["old_s"], new_s=cr["new_s"], identical=cr["identical"], blas_threads=1))
     print(f"bench wall time {time.perf_counter() - t_start:.0f} s")
     return figs
 

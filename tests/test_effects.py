@@ -224,7 +224,8 @@ def test_the_fit_runs_on_the_compiled_cores(monkeypatch):
     from seatrial.physics import gap_fit as gf
 
     calls = {}
-    for name in ("first_order_cells", "second_order_cells", "etd_rate_linear", "etd_rate_cubic1", "etd_rate_cubic"):
+    for name in ("first_order_cells", "second_order_cells", "etd_rate_linear", "etd_rate_cubic1", "etd_rate_cubic",
+                 "cell_means"):
         real = getattr(_cells_fast, name)
         monkeypatch.setattr(_cells_fast, name, lambda *a, _r=real, _n=name: calls.__setitem__(_n, calls.get(_n, 0) + 1)
                             or _r(*a))
@@ -241,3 +242,29 @@ def test_the_fit_runs_on_the_compiled_cores(monkeypatch):
         assert calls.get(key, 0) == 1, (effects, calls)
     cells.etd_cells(1.0, rng.normal(size=(2, 30)), [K, K], [T, T], [0.3, 0.3], [0.0, 0.0], n_sub=4)
     assert calls.get("etd_rate_cubic") == 1
+    prob = gf.Problem(gf.Spec(("dead_time",)), [tr], 1.0)
+    prob.simulate([np.array([0.1, 20.0, 0.7])])  # a new delay: the rudder's cell means at t - tau
+    assert prob.tnames == ["K", "T", "tau_s"] and calls.get("cell_means") == 1
+
+
+def test_compiled_cell_average_equals_numpy_interp_bit_for_bit():
+    """cell_average's kernel against numpy.interp and the NumPy lines (ties and repeated instants in
+    the log, nodes on samples, delays, nodes past both ends); a log whose instants go back falls back."""
+    cells = _cores_available()
+    rng = np.random.default_rng(5)
+    for it in range(150):
+        nr = int(rng.integers(2, 3000))
+        dt = rng.uniform(0.05, 0.5)
+        tr = np.cumsum(rng.uniform(0.2, 1.8, nr) * dt) - dt
+        if it % 4 == 0:
+            tr = np.round(tr, 1)  # nodes on samples, repeated instants
+        tr = np.maximum.accumulate(tr)
+        x = rng.normal(0.0, 10.0, nr)
+        h = float(rng.choice([0.5, 1.0, 2.0, 4.0]))
+        tn = np.arange(int(max(tr[-1], h) / h) + (5 if it % 7 == 0 else 1)) * h
+        for tau in (0.0, 0.2, rng.uniform(0.0, 5.0), tr[min(3, nr - 1)]):
+            a = cells.cell_average(tn, tr, x, tau, compiled=False)
+            assert np.array_equal(a, cells.cell_average(tn, tr, x, tau, compiled=True), equal_nan=True)
+    tr, x = np.array([0.0, 1.0, 0.5, 2.0, 3.0]), np.arange(5.0)
+    assert np.array_equal(cells.cell_average(np.arange(4.0), tr, x, 0.3, compiled=False),
+                          cells.cell_average(np.arange(4.0), tr, x, 0.3, compiled=True))

@@ -30,6 +30,63 @@ from numba import njit
 
 
 @njit(cache=True, nogil=True)
+def cell_means(t_nodes, t_raw, x_raw, c, tau, out):
+    """:func:`seatrial.physics.cells.cell_average` of ``x(t - tau)`` from its running integral c:
+    ``numpy.interp(t_nodes - tau, t_raw, c)`` as numpy evaluates it (the last j with
+    ``t_raw[j] <= q``; ``c[j]`` at a sample, else ``slope (q - t_raw[j]) + c[j]`` with
+    ``slope = (c[j+1] - c[j]) / (t_raw[j+1] - t_raw[j])``, the other end when that is NaN), the
+    held ends before and after the samples, then the differences over the cell widths. Writes
+    out (n - 1); returns False, writing nothing, when t_raw is not non-decreasing (numpy.interp
+    is not defined there: the caller keeps it)."""
+    n = t_raw.size
+    for j in range(n - 1):
+        if not t_raw[j + 1] >= t_raw[j]:
+            return False
+    m = t_nodes.size
+    cq = np.empty(m)
+    t0 = t_raw[0]
+    tl = t_raw[n - 1]
+    j = 0
+    for k in range(m):
+        q = t_nodes[k] - tau
+        if q < t0:
+            v = x_raw[0] * (q - t0)
+        elif q > tl:
+            v = c[n - 1] + x_raw[n - 1] * (q - tl)
+        elif q != q:
+            v = q
+        else:
+            # the last j with t_raw[j] <= q (q in [t0, tl]): from the previous one when q grew
+            if j >= n or t_raw[j] > q:
+                j = 0
+            lo, hi = j, n  # t_raw[lo] <= q < t_raw[hi] (hi = n: past the end)
+            if lo + 1 < n and t_raw[lo + 1] > q:
+                hi = lo + 1
+            while hi - lo > 1:
+                mid = (lo + hi) >> 1
+                if t_raw[mid] <= q:
+                    lo = mid
+                else:
+                    hi = mid
+            j = lo
+            if j == n - 1:
+                v = c[j]
+            elif t_raw[j] == q:
+                v = c[j]
+            else:
+                slope = (c[j + 1] - c[j]) / (t_raw[j + 1] - t_raw[j])
+                v = slope * (q - t_raw[j]) + c[j]
+                if v != v:
+                    v = slope * (q - t_raw[j + 1]) + c[j + 1]
+                    if v != v and c[j] == c[j + 1]:
+                        v = c[j]
+        cq[k] = v
+    for k in range(m - 1):
+        out[k] = (cq[k + 1] - cq[k]) / (t_nodes[k + 1] - t_nodes[k])
+    return True
+
+
+@njit(cache=True, nogil=True)
 def first_order_rows(u, a, b0, zi):
     """Per row i: ``y[k] = z + b0 u[k]``, ``z = u[k] * 0 - y[k] * (-a)`` from ``z = zi[i]``.
 
@@ -174,6 +231,8 @@ def warm_up() -> None:
     """Compile (or load from numba's cache) every kernel for its one signature."""
     u = np.zeros((2, 3))
     zi = np.zeros(2)
+    tt = np.arange(4.0)
+    cell_means(tt, tt, tt, tt, 0.5, np.zeros(3))
     first_order_rows(u, 0.5, 0.5, zi)
     out = np.zeros((2, 4))
     first_order_cells(u, u, 0.5, 0.5, 0.5, 2.0, zi, out, out.copy())

@@ -80,11 +80,14 @@ def cumulative_integral(t_raw: np.ndarray, x_raw: np.ndarray) -> np.ndarray:
 
 
 def cell_average(t_nodes: np.ndarray, t_raw: np.ndarray, x_raw: np.ndarray,
-                 tau_s: float = 0.0, cum: np.ndarray | None = None) -> np.ndarray:
+                 tau_s: float = 0.0, cum: np.ndarray | None = None,
+                 compiled: bool | None = None) -> np.ndarray:
     """Mean of ``x(t - tau)`` over each cell ``[t_nodes[k], t_nodes[k+1]]``.
 
     ``cum``: :func:`cumulative_integral` of (t_raw, x_raw) when the caller has it (a fit over
-    many delays computes it once).
+    many delays computes it once). ``compiled``: by the numba kernel (``_cells_fast.cell_means``,
+    bit-identical to ``numpy.interp`` and the NumPy lines below; None: when numba is available)
+    or by NumPy (False).
 
     x is taken linear between its (not necessarily uniform) samples ``t_raw`` and
     held at ``x_raw[0]`` before the first one; the means are exact for that signal
@@ -102,6 +105,13 @@ def cell_average(t_nodes: np.ndarray, t_raw: np.ndarray, x_raw: np.ndarray,
     t_raw = np.asarray(t_raw, dtype=float)
     x_raw = np.asarray(x_raw, dtype=float)
     c = cumulative_integral(t_raw, x_raw) if cum is None else cum
+    fast = _use(compiled)
+    tn = np.asarray(t_nodes, dtype=float)
+    if fast is not None and tn.ndim == 1 and tn.size >= 1 and t_raw.ndim == 1 and t_raw.size >= 2 \
+            and x_raw.shape == t_raw.shape and np.shape(c) == t_raw.shape:
+        out = np.empty(tn.size - 1)
+        if fast.cell_means(_w(tn), _w(t_raw), _w(x_raw), _w(np.asarray(c, dtype=float)), float(tau_s), out):
+            return out
     q = np.asarray(t_nodes, dtype=float) - tau_s
     cq = np.interp(q, t_raw, c)
     before = q < t_raw[0]
