@@ -8,7 +8,9 @@ noise, run :func:`seatrial.gaps.vessel_gaps` and report the false-positive rate
 shrink, the detectability threshold per effect, the pairs of effects of :data:`PAIRS`
 (both named within three steps, 10 seeds each) and the time per vessel (also for
 sample-archive-like vessels of 4, 8 and 20 zigzags of 15 min at 10 Hz, and for the first
-vessels of the nightly fleet, :func:`time_fleet`).
+vessels of the nightly fleet, :func:`time_fleet`), and the CPU of vessel_gaps on those fleet
+vessels against the code before the compiled cell cores (:data:`BASE_REV`), both in this process
+with their reports compared (:func:`cpu_ratio`; issue #14 items 1 and 5).
 
 The synthetic vessels (:func:`synthetic_vessel`, :func:`archive_vessel`) come from
 seatrial.sim.gap_cases, which the tests use too.

@@ -497,13 +497,18 @@ class Problem:
         :meth:`residual` at the point of the Jacobian (equal to re-simulating to round-off).
         Every other copy is ``fun(theta)``."""
         out = []
+        iK = self._iK
         for th in thetas:
             hit = None
-            if self._iK is not None:
-                rest = np.delete(th, self._iK)
-                hit = next((c for c in reversed(self._lin_cache)
-                            if th[self._iK] != c[0][self._iK] and np.array_equal(rest, np.delete(c[0], self._iK))),
-                           None)
+            if iK is not None:
+                for c in reversed(self._lin_cache):
+                    # only K differs (every other element equal; a NaN equals nothing, as in array_equal)
+                    if c[0].shape == th.shape and th[iK] != c[0][iK]:
+                        d = th != c[0]
+                        d[iK] = False
+                        if not d.any():
+                            hit = c
+                            break
             if hit is None:
                 out.append(fun(th))
             else:
