@@ -23,8 +23,13 @@ import numpy as np
 from scipy.optimize import least_squares
 from scipy.signal import lfilter
 
+from seatrial.physics import cells as _cells
 from seatrial.physics import effects as fx
 
+# the compiled cell cores (seatrial.physics._cells_fast: numba compiles or loads them from its cache
+# here, once per process; the executor's workers import the stages at start, so no vessel pays for
+# it). Without numba, or with SEATRIAL_CELLS_NUMPY=1, the NumPy cores run: the same numbers.
+_cells._kernels()
 # least_squares' ``workers`` map (scipy >= 1.16; pyproject allows 1.13): without it every
 # forward-difference copy is simulated (the same Jacobian to round-off, see Problem.fd_map)
 _LSQ_WORKERS = "workers" in inspect.signature(least_squares).parameters
@@ -492,13 +497,18 @@ class Problem:
         :meth:`residual` at the point of the Jacobian (equal to re-simulating to round-off).
         Every other copy is ``fun(theta)``."""
         out = []
+        iK = self._iK
         for th in thetas:
             hit = None
-            if self._iK is not None:
-                rest = np.delete(th, self._iK)
-                hit = next((c for c in reversed(self._lin_cache)
-                            if th[self._iK] != c[0][self._iK] and np.array_equal(rest, np.delete(c[0], self._iK))),
-                           None)
+            if iK is not None:
+                for c in reversed(self._lin_cache):
+                    # only K differs (every other element equal; a NaN equals nothing, as in array_equal)
+                    if c[0].shape == th.shape and th[iK] != c[0][iK]:
+                        d = th != c[0]
+                        d[iK] = False
+                        if not d.any():
+                            hit = c
+                            break
             if hit is None:
                 out.append(fun(th))
             else:
