@@ -144,7 +144,7 @@ def gaps_at_revision(rev: str = BASE_REV):
 
     import seatrial
     import seatrial.gaps  # noqa: F401 - the current modules first: they are what is restored
-    import seatrial.physics
+    import seatrial.physics  # noqa: F401 - restored below with the other modules
 
     root = Path(__file__).resolve().parents[1]
     tmp = Path(tempfile.mkdtemp(prefix="seatrial-gaps-"))

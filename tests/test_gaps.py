@@ -443,7 +443,8 @@ def test_linear_core_jacobian_moves_k_without_simulating(effects, monkeypatch):
     np.testing.assert_allclose(J[:, 0], J_ref[:, 0], rtol=0, atol=1e-5 * np.abs(J_ref[:, 0]).max())
 
 
-@pytest.mark.parametrize("effect, magnitude, seed", [("speed_loss", 0.2, 11), (("nonlinear_damping", "second_order"), (0.3, 4.0), 3)])
+@pytest.mark.parametrize("effect, magnitude, seed",
+                         [("speed_loss", 0.2, 11), (("nonlinear_damping", "second_order"), (0.3, 4.0), 3)])
 def test_compiled_cores_leave_every_row_and_the_narrative_unchanged(effect, magnitude, seed, monkeypatch):
     """The workflow on the compiled cell cores (seatrial.physics._cells_fast, issue #14 item 1) and on
     the NumPy ones (the code before them; SEATRIAL_CELLS_NUMPY=1): the same rows, bit for bit, and the

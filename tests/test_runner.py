@@ -154,12 +154,15 @@ class _RecordingExecutor(SerialExecutor):
 
     def __init__(self):
         self.log = []
+        self.other = []  # what else ran on the executor after the phases (the traces' layout file)
 
     def submit(self, fn, /, *args, **kwargs):
         if fn is runner.process_vessel:
             self.log.append(("vessel", args[0].vessel.id))
-        else:
+        elif fn is runner.process_trial_batch:
             self.log.append(("trials", tuple(sorted({j.vessel_id for j in args[0]}))))
+        else:
+            self.other.append(fn.__name__)
         return super().submit(fn, *args, **kwargs)
 
 
@@ -325,3 +328,23 @@ def test_the_driver_does_not_load_the_parsers():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                          env=dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[1])))
     assert out.stdout.strip() == "[]", out.stdout
+
+
+def test_a_run_keeps_the_heavy_libraries_in_its_workers(tmp_path):
+    """Issue #14 item 4 (memory flat with the fleet; the driver was the largest process at 5000
+    trials): in a whole run with traces and the report, the driver never loads numba (the
+    parsers), rerun (the traces and their layout file, written on a worker) or matplotlib (the
+    report's figures, drawn on the workers into the figure cache and only read by the page)."""
+    archive = tmp_path / "archive"
+    shutil.copytree(Path(__file__).resolve().parents[1] / "sample_trials" / "cargo-a", archive / "cargo-a")
+    out = tmp_path / "out"
+    code = ("import sys\nfrom seatrial import cli\n"
+            "try:\n    cli.main()\nexcept SystemExit as e:\n    rc = e.code\n"
+            "print('MODULES', sorted(m for m in ('numba', 'rerun', 'matplotlib') if m in sys.modules), rc)\n")
+    proc = subprocess.run([sys.executable, "-c", code, "run", str(archive), "--out", str(out), "--executor", "local",
+                           "--workers", "2", "--traces", "all", "--no-progress", "-q"],
+                          capture_output=True, text=True, timeout=600,
+                          env=dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[1])))
+    assert "MODULES [] 0" in proc.stdout, proc.stdout[-2000:] + proc.stderr[-2000:]
+    assert (out / "traces" / "seatrial.rbl").is_file() and list((out / "traces").rglob("*.rrd"))
+    assert (out / "report" / "index.html").is_file() and list((out / "report" / ".figures").glob("*.svg"))

@@ -94,11 +94,12 @@ def is_missing(v) -> bool:
     return isinstance(v, float) and math.isnan(v)
 
 
-def load_report_data(out_dir: Path, con=None) -> ReportData:
+def load_report_data(out_dir: Path, con=None, checks: bool = True) -> ReportData:
     """Read everything the report needs from ``OUT/fleet.duckdb`` (read-only) and
     ``OUT/run_summary.json``. Raises FileNotFoundError when there is no database. ``con``: an
     open connection to read instead (the run's own, to draw the figures before the database
-    is put in place; it is left open)."""
+    is put in place; it is left open). ``checks=False``: the data checks are not run (the
+    figures do not show them; the run's driver runs them once, after)."""
     from seatrial.store.checks import run_checks
 
     out_dir = Path(out_dir)
@@ -138,7 +139,7 @@ def load_report_data(out_dir: Path, con=None) -> ReportData:
             SELECT role, status, count(*) AS n FROM files GROUP BY role, status ORDER BY role, status""").df()
         rejected = con.execute("""
             SELECT path, vessel_id, reason FROM files WHERE status = 'rejected' ORDER BY path""").df()
-        checks = run_checks(con)
+        checks = run_checks(con) if checks else []
         last_run, last_run_source = _last_run(con, out_dir)
         kt = con.execute(f"""
             SELECT t.vessel_id, t.trial_id, v.hull_form, CAST(t.trial_date AS VARCHAR) AS trial_date,

@@ -435,15 +435,27 @@ def _store(cache: Path, key: str, svg: str) -> bool:
     return True
 
 
-def fill_cache(calls: list, cache: Path, executor) -> int:
+def fill_cache(calls: list, cache: Path, executor, in_flight: int = 8) -> int:
     """Draw the figures of ``calls`` missing from ``cache`` on ``executor`` (any
-    concurrent.futures executor: the run's local workers or its Dask cluster) and store them;
-    returns how many were drawn."""
-    keys = [figure_key(c) for c in calls]
-    todo = [(k, c) for k, c in zip(keys, calls) if not (Path(cache) / f"{k}.svg").is_file()]
-    futures = [(k, executor.submit(_draw, c)) for k, c in todo]
-    for k, fut in futures:
-        _store(cache, k, fut.result())
+    concurrent.futures executor: the run's local workers or its Dask cluster) and store each
+    as it comes back, with at most ``in_flight`` figures out at a time (so the caller never
+    holds more than that many SVGs, whatever the fleet); returns how many were drawn."""
+    from concurrent.futures import FIRST_COMPLETED, wait
+
+    todo = [(k, c) for k, c in ((figure_key(c), c) for c in calls) if not (Path(cache) / f"{k}.svg").is_file()]
+    pending: dict = {}
+    queue = iter(todo)
+    for k, c in queue:
+        pending[executor.submit(_draw, c)] = k
+        if len(pending) >= in_flight:
+            break
+    while pending:
+        done, _ = wait(list(pending), return_when=FIRST_COMPLETED)
+        for fut in done:
+            _store(cache, pending.pop(fut), fut.result())
+            nxt = next(queue, None)
+            if nxt is not None:
+                pending[executor.submit(_draw, nxt[1])] = nxt[0]
     return len(todo)
 
 

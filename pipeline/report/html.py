@@ -537,7 +537,7 @@ def draw_figures(con, out_dir: Path, executor) -> int:
     up after the phases) from the run's own connection, so that the page written after the
     database is put in place finds them drawn. Returns how many were drawn. The page checks
     every figure against its own inputs: a figure drawn from other inputs is not used."""
-    data = load_report_data(out_dir, con=con)
+    data = load_report_data(out_dir, con=con, checks=False)
     calls = figure_calls(data)
     return fleet_figures.fill_cache(list(calls.values()), figure_cache_dir(out_dir), executor)
 

@@ -255,16 +255,17 @@ def _run_locked(con, entries: list[ArchiveEntry], archive: Path, out: Path, opts
     kind = _executor_kind(opts.executor, len(diff.jobs), len(pending))
     with make_executor(kind, opts.workers, opts.scheduler) as ex:
         workers = executor_slots(ex, opts.workers)
-        # the driver's writes are small statements: DuckDB's own threads would only compete with
-        # the workers for the cores (measured 0.27 vs 0.30 s for a 200-trial fleet's writes)
+        # the driver's writes and reads are small statements: DuckDB's own threads would only
+        # compete with the workers for the cores (measured 0.27 vs 0.30 s for a 200-trial
+        # fleet's writes), and each holds its own buffers
         con.execute("SET threads = 1")
         try:
             _run_phases(con, ex, diff, out, opts, summary, workers, pending)
+            _finish(con, out, opts, ex)
+            if opts.report:
+                _draw_report_figures(con, out, ex, summary)
         finally:
             con.execute("RESET threads")
-        _finish(con, out, opts)
-        if opts.report:
-            _draw_report_figures(con, out, ex, summary)
 
 
 # --------------------------------------------------------------------------- step 2: diff with the ledger
@@ -694,13 +695,18 @@ def _write_vessel_result(con, res: VesselResult, summary: RunSummary) -> None:
 
 # --------------------------------------------------------------------------- step 6: finish
 
-def _finish(con, out: Path, opts: RunOptions) -> None:
+def _finish(con, out: Path, opts: RunOptions, ex: Executor | None = None) -> None:
     """After both phases: the traces' layout file (once per run, when traces were asked
-    for and written) and the views of sql/views/ (re)created. Idempotent."""
+    for and written; on a worker of ``ex`` when given: the workers have the rerun SDK
+    loaded, the driver would load it for this alone, +30 MB of its peak) and the views of
+    sql/views/ (re)created. Idempotent."""
     if opts.traces != TRACE_NONE and (out / "traces").is_dir():
         from seatrial.report.traces import write_blueprint
 
-        write_blueprint(out / "traces")
+        if ex is None:
+            write_blueprint(out / "traces")
+        else:
+            ex.submit(write_blueprint, str(out / "traces")).result()
     db.apply_views(con)
 
 
