@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import subprocess
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -20,6 +21,11 @@ K, T = 0.08, 40.0
 
 @pytest.fixture(scope="module")
 def trial():
+    return make_trial()
+
+
+def make_trial() -> SimpleNamespace:
+    """The synthetic trial of these tests (forward model: seatrial.physics.zigzag)."""
     sim = simulate_zigzag(LinearNomoto(K, T), 10.0)
     rng = np.random.default_rng(4)
     start = pd.Timestamp("2026-03-02T10:00:00Z")
@@ -57,6 +63,32 @@ def trial():
     assert all(len(v) == n for v in simulations.values())
     return SimpleNamespace(sim=sim, frame=frame, simulations=simulations, detection=detection,
                            vessel=vessel, kt_rows=kt_rows, events=events)
+
+
+def golden_kwargs(trial) -> dict:
+    """``write_trace`` arguments that make every entity of the table in ``traces``' docstring:
+    the first 120 s of the trial above with a finite speed, a logged track (two samples without a fix) and the
+    IMO check of a 10/10 zigzag (MSC.137(76) §5.3.3: first limit 10 deg, second 25 deg at
+    L/V below 10 s)."""
+    n = 240  # the first 120 s (a small file: most of its bytes are the 56 chunks' own headers)
+    frame = trial.frame.iloc[:n].copy()
+    t = frame["t"].to_numpy()
+    frame["speed_mps"] = 7.0 - 0.002 * t
+    frame["lat_deg"] = 57.7 + 1e-5 * t
+    frame["lon_deg"] = 11.9 + 2e-5 * np.sin(t / 50.0)
+    frame.loc[[3, 4], "lat_deg"] = np.nan
+    imo = {"rudder_nominal_deg": 10.0, "trigger_nominal_deg": 10.0, "imo_first_limit_deg": 10.0,
+           "imo_second_limit_deg": 25.0, "imo_first_overshoot_deg": 3.0, "imo_second_overshoot_deg": 3.0,
+           "imo_pass": True, "imo_reason": None, "l_over_v_s": 16.7}
+    return dict(vessel=trial.vessel, trial_id="zz_golden", frame=frame, detection=trial.detection,
+                kt_rows=trial.kt_rows, simulations={m: v[:n] for m, v in trial.simulations.items()},
+                events=trial.events, gap={"base_rms_deg": 0.8, "extended_rms_deg": 0.1},
+                properties={"trial_date": "2026-03-02", "kind": "zigzag 10/10"}, imo=imo)
+
+
+#: the trace of ``golden_kwargs`` written by the RecordingStream writer of commit 61bfee8 (the
+#: writer before seatrial.report.trace_write; bench/bench_traces.py BASELINE_COMMIT), rerun 0.41
+GOLDEN_TRACE = Path(__file__).parent / "data" / "trace_golden_61bfee8.rrd"
 
 
 @pytest.fixture(scope="module")
@@ -237,7 +269,9 @@ def test_failure_leaves_no_file(tmp_path, trial, monkeypatch):
     def boom(*a, **k):
         raise RuntimeError("boom")
 
-    monkeypatch.setattr(traces, "_properties_markdown", boom)
+    from seatrial.report import trace_write
+
+    monkeypatch.setattr(trace_write, "properties_markdown", boom)
     with pytest.raises(RuntimeError, match="boom"):
         traces.write_trace(tmp_path / "x.rrd", vessel=trial.vessel, trial_id="x", frame=trial.frame)
     assert list(tmp_path.iterdir()) == []  # neither the final name nor the temp file
@@ -284,9 +318,98 @@ def _native_threads() -> int | None:
         return None
 
 
+def _rerun_cli() -> str | None:
+    cmd = traces.viewer_command("x.rrd")[:-1]
+    return cmd[0] if len(cmd) == 1 and Path(cmd[0]).is_file() else None
+
+
+def test_same_content_as_the_recording_stream_writer(tmp_path, trial):
+    """The columnar writer (trace_write: no RecordingStream) against the trace the RecordingStream
+    writer of 61bfee8 made of the same inputs (GOLDEN_TRACE): rerun's own comparison
+    (``rerun rrd compare --unordered``: every chunk's entity, component descriptors, timelines
+    and values, row ids aside; empty chunks ignored) must find them equal, and read_trace the
+    same entities, times and values."""
+    path = traces.write_trace(tmp_path / "new.rrd", **golden_kwargs(trial))
+    new, old = traces.read_trace(path), traces.read_trace(GOLDEN_TRACE)
+    assert set(new) == set(old) and len(old) == 27  # every entity of the table
+    for entity, entry in old.items():
+        assert set(new[entity]) == set(entry), entity
+        for key, value in entry.items():
+            if isinstance(value, np.ndarray):
+                np.testing.assert_array_equal(new[entity][key], value, err_msg=f"{entity} {key}")
+            else:
+                assert new[entity][key] == value, (entity, key)
+    cli = _rerun_cli()
+    if cli is None:
+        pytest.skip("the rerun CLI of rerun-sdk is not installed here: read_trace compared only")
+    res = subprocess.run([cli, "rrd", "compare", "--unordered", "--ignore-chunks-without-components",
+                          str(GOLDEN_TRACE), str(path)], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr[-2000:]
+    # and the comparison does see a difference: one value off by 1e-9 deg
+    kw = golden_kwargs(trial)
+    kw["simulations"] = {**kw["simulations"], "exact_match": kw["simulations"]["exact_match"] + 1e-9}
+    off = traces.write_trace(tmp_path / "off.rrd", **kw)
+    assert subprocess.run([cli, "rrd", "compare", "--unordered", "--ignore-chunks-without-components",
+                           str(GOLDEN_TRACE), str(off)], capture_output=True).returncode != 0
+
+
+def test_a_trace_is_a_few_record_batches_without_a_recording_stream(tmp_path, trial, monkeypatch):
+    """The speed-up's mechanism (trace_write's docstring): no RecordingStream, one
+    Chunk.from_record_batch per shared time index whatever the number of models, and the
+    series' styles converted by rerun's archetypes once per distinct value."""
+    import rerun as rr
+    from rerun.chunk import Chunk
+
+    from seatrial.report import trace_write
+
+    def no_stream(*a, **k):
+        raise AssertionError("a RecordingStream was made")
+
+    monkeypatch.setattr(rr, "RecordingStream", no_stream)
+    monkeypatch.setattr(rr.recording_stream, "RecordingStream", no_stream)
+    calls = {"from_record_batch": 0, "from_columns": 0, "SeriesLines": 0}
+    real_batch, real_lines = Chunk.from_record_batch.__func__, rr.SeriesLines.__init__
+
+    def from_record_batch(cls, *a, **k):
+        calls["from_record_batch"] += 1
+        return real_batch(cls, *a, **k)
+
+    def from_columns(cls, *a, **k):
+        calls["from_columns"] += 1
+        raise AssertionError("a chunk per series")
+
+    def series_lines(self, *a, **k):
+        calls["SeriesLines"] += 1
+        real_lines(self, *a, **k)
+
+    monkeypatch.setattr(Chunk, "from_record_batch", classmethod(from_record_batch))
+    monkeypatch.setattr(Chunk, "from_columns", classmethod(from_columns))
+    monkeypatch.setattr(rr.SeriesLines, "__init__", series_lines)
+    trace_write._static_columns.cache_clear()
+    kw = golden_kwargs(trial)
+    counts = []
+    for models in (1, 4):
+        calls.update(from_record_batch=0, SeriesLines=0)
+        sims = dict(list(kw["simulations"].items())[:models])
+        path = traces.write_trace(tmp_path / f"m{models}.rrd", **{**kw, "simulations": sims})
+        assert {f"heading/{m}" for m in sims} <= set(traces.read_trace(path))
+        counts.append(dict(calls))
+    # indexes: every sample, the curves, the two ends, executes, overshoots, map positions,
+    # events; the static batch and the recording's start time (a second /__properties row)
+    assert counts[0]["from_record_batch"] == counts[1]["from_record_batch"] == 9
+    assert calls["from_columns"] == 0
+    # styles: 1 model -> 15 series lines (measured heading, rudder, yaw rate, speed, the model and
+    # its residual, 2 heading trigger lines, the deviation, 2 zigzag trigger and 4 IMO lines)
+    # converted; then 4 models: only the 3 new models' 6 lines
+    assert counts[0]["SeriesLines"] == 15 and counts[1]["SeriesLines"] == 6
+    calls.update(SeriesLines=0)
+    traces.write_trace(tmp_path / "again.rrd", **kw)
+    assert calls["SeriesLines"] == 0  # the same trial again: every style from the cache
+
+
 def test_threads_released_per_trace(tmp_path, trial):
-    # the data recording's threads must be freed (traces._cleanup_recordings), else 4 per
-    # trace remain; with no embedded blueprint none should remain (allow 1 per trace of slack)
+    # a trace must leave no native thread behind (a RecordingStream per trace left 4 until
+    # rerun's sweep of dropped recordings; trace_write starts none; allow 1 per trace of slack)
     frame = trial.frame.iloc[:50]
     traces.write_trace(tmp_path / "warm.rrd", vessel=trial.vessel, trial_id="warm", frame=frame)
     before = _native_threads()
