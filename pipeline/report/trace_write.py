@@ -341,13 +341,13 @@ def _utc_ns(frame) -> np.ndarray | None:
         return None
     import pandas as pd
 
-    ts = frame["timestamp"]
-    if not isinstance(ts.dtype, pd.DatetimeTZDtype) and not np.issubdtype(ts.dtype, np.datetime64):
-        ts = pd.to_datetime(ts, utc=True)
-    values = ts.array  # a DatetimeArray: its int64 are UTC instants (naive: taken as UTC)
-    if values.isna().any():
+    values = frame["timestamp"].array
+    if isinstance(values, pd.arrays.DatetimeArray):  # its int64 are UTC instants (naive: taken as UTC)
+        return None if values.isna().any() else np.asarray(values.as_unit("ns").asi8, dtype=np.int64)
+    ts = pd.to_datetime(frame["timestamp"], utc=True)  # text, objects, Arrow timestamps
+    if ts.isna().any():
         return None
-    return np.asarray(values.as_unit("ns").asi8, dtype=np.int64)
+    return ts.dt.tz_convert(None).to_numpy(dtype="datetime64[ns]").astype(np.int64)
 
 
 def _interp_utc(utc: np.ndarray | None, t: np.ndarray, ts: np.ndarray) -> np.ndarray | None:
@@ -570,6 +570,9 @@ def _log_events(out: _Batches, t, utc, events):
         return
     import rerun as rr
 
+    # in time order (the verdict of an empty frame is at 0 s after the others), as rerun sorted
+    # the chunk a RecordingStream sent
+    events = [events[i] for i in np.argsort([e[0] for e in events], kind="stable")]
     ts = np.array([e[0] for e in events], dtype=float)
     out.send("events", _Index(ts, _interp_utc(utc, t, ts)),
              _component_columns(rr.TextLog.columns(text=[e[2] for e in events], level=[e[1] for e in events])))
