@@ -12,9 +12,11 @@ chunks are written by ``rerun.chunk.LazyChunkStream.from_iter(...).write_rrd`` o
 calling thread. The static columns (series names, colours, widths, markers) come from
 rerun's own archetypes, converted once per distinct value (``_static_columns``, cached).
 The component descriptors, Arrow types and values of every column are those that
-``rec.log`` / ``rec.send_columns`` produced (same time conversion as ``rr.TimeColumn``); a
-file holds fewer chunks of ``/__properties`` (the recording's name and start time, one chunk;
-the stream also sent its own wall-clock start time first, overridden by the trial's).
+``rec.log`` / ``rec.send_columns`` produced (same time conversion as ``rr.TimeColumn``):
+``rerun rrd compare --unordered`` finds a trace equal to the stream's (tests/test_traces.py,
+``python -m bench traces``). Only ``/__properties`` has fewer chunks: the recording's name and
+start time (the trial's first UTC instant, else the time of writing), without the stream's
+empty chunk and its own wall-clock start time that the trial's overrode.
 
 rerun is imported inside the functions (``import rerun`` costs about 0.35 s).
 """
