@@ -8,8 +8,9 @@ run_summary.json (worker seconds summed; ``trials_phase`` / ``vessels_phase`` / 
 are driver wall seconds from the start of the work).
 
 Dask scaling: the same archive with 1 and with 2 Dask workers (and local 1 and 2), ``--no-gaps
---traces none --no-report`` so the trial phase is the work; the figure is the ratio of their
-``trials_phase`` seconds, both measured in this one bench run (never a test assertion).
+--traces none --no-report`` so the trial phase is the work, at the two smallest fleet sizes; the
+figure is the ratio of their ``trials_phase`` seconds, both measured in this one bench run (never
+a test assertion).
 
 Memory flat with the fleet: the largest process's peak at every fleet size, and its ratio to
 the smallest size's (within 10 % is the target of issue #14 item 4).
@@ -274,7 +275,7 @@ def main(quick: bool = False) -> list[dict]:
                           f"(in-process {r2['summary']['timings']['total']:.2f} s)", flush=True)
                     figs.append(figure(f"fleet.{n_files}_trials.noop_rerun.wall", r2["wall_s"], "s", clock="wall"))
                 shutil.rmtree(out, ignore_errors=True)
-            if i == 0:
+            if i < 2:  # the scaling at the two smallest sizes (200 and 1000 trials by default)
                 figs += _scaling(base, arch, n_files, ratio, figure)
             shutil.rmtree(arch, ignore_errors=True)
         smallest = min(peaks) if peaks else None
