@@ -130,9 +130,8 @@ def _role(pid: int, parent: int | None, root: int) -> str:
 def run_tree(cmd: list[str], env: dict | None = None, cwd: Path | None = None) -> dict:
     """Run ``cmd`` and sample its process tree every SAMPLE_S: the peak RSS (VmHWM) and the
     CPU seconds of every process (the CPU of the last SAMPLE_S of each process is missed).
-    Returns wall [s], the return code, stdout/stderr, the largest peak (also from wait4, which
-    covers processes that lived between samples), the driver's peak, per-role peaks and the
-    CPU seconds of the whole tree."""
+    Returns wall [s], the return code, stdout/stderr, the largest sampled peak, the driver's
+    peak, per-role peaks and the CPU seconds of the whole tree."""
     t0 = time.perf_counter()
     proc = subprocess.Popen(cmd, env=env, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     hwm: dict[tuple[int, str], int] = {}   # (pid, role) -> VmHWM [kB]
@@ -182,8 +181,13 @@ def run_tree(cmd: list[str], env: dict | None = None, cwd: Path | None = None) -
     wait_by_role: dict[str, float] = {}
     for (_, role), w in waited.items():
         wait_by_role[role] = wait_by_role.get(role, 0.0) + w
-    # wait4's ru_maxrss: the largest of the driver and every descendant reaped below it
-    tree_max_kb = max([rusage.ru_maxrss] + list(hwm.values()))
+    # Only the sampled VmHWM of each process: wait4's ru_maxrss is no measure of the run, because
+    # Linux folds the pre-exec address space into it (exec_mmap -> setmax_mm_hiwater_rss): a child
+    # of this bench process (vfork or fork, then exec) reports at least the bench process's own
+    # peak (547 MB once the gaps and traces benches had run in it, against 193 MB for
+    # `seatrial report` under /usr/bin/time). A process living less than SAMPLE_S can be missed.
+    del rusage
+    tree_max_kb = max(hwm.values(), default=0)
     return {"wall_s": wall, "rc": proc.returncode, "stdout": out.get("stdout", ""), "stderr": out.get("stderr", ""),
             "peak_rss_mb": tree_max_kb / 1024.0, "driver_rss_mb": by_role.get("driver", 0) / 1024.0,
             "rss_by_role_mb": {k: v / 1024.0 for k, v in sorted(by_role.items())},

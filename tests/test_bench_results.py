@@ -107,3 +107,17 @@ def test_the_identify_bench_runs_against_the_current_identify():
     figs = bench_identify.main(quick=True)
     names = {f["name"] for f in figs}
     assert any(n.startswith("identify.") for n in names) and len(figs) >= 5, names
+
+
+def test_the_fleet_bench_measures_the_run_not_the_bench_process():
+    """bench_fleet.run_tree's peak is the run's processes' own: the wait4 ru_maxrss it once took
+    folds the parent's address space in at exec (a child of a 547 MB bench process 'peaked' at
+    547 MB), so a big caller made every run look big."""
+    import sys
+
+    from bench.bench_fleet import run_tree
+
+    ballast = b"x" * (300 << 20)  # 300 MB resident in this process
+    r = run_tree([sys.executable, "-c", "import time; time.sleep(0.5)"])
+    assert r["rc"] == 0 and len(ballast) == 300 << 20
+    assert 1 < r["peak_rss_mb"] < 100, r["peak_rss_mb"]
