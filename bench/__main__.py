@@ -12,11 +12,20 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 import time
 import traceback
 
-from bench import results
+# One BLAS thread in this process, set before any bench imports numpy: the per-vessel CPU figures
+# of the gaps bench are what one worker of a run spends (a run's workers have one thread each).
+# bench_gaps set the same variables at its own import, too late once the ingest bench had loaded
+# numpy: its "one BLAS thread" CPU figures counted two spinning threads (fleet vessels 1.08 s
+# median, 0.43 s with one thread; the compiled-core CPU ratio diluted to 1.14x from 1.31x).
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+from bench import results  # noqa: E402
 
 BENCHES = ["ingest", "identify", "gaps", "traces", "fleet"]
 

@@ -121,3 +121,15 @@ def test_the_fleet_bench_measures_the_run_not_the_bench_process():
     r = run_tree([sys.executable, "-c", "import time; time.sleep(0.5)"])
     assert r["rc"] == 0 and len(ballast) == 300 << 20
     assert 1 < r["peak_rss_mb"] < 100, r["peak_rss_mb"]
+
+
+def test_the_benches_run_with_one_blas_thread():
+    """`python -m bench` fixes one BLAS thread before any bench loads numpy: the gaps bench's
+    per-vessel CPU figures are a worker's (one thread); set at bench_gaps' own import, after the
+    ingest bench had loaded numpy, they counted two spinning threads (1.08 s instead of ~0.43 s)."""
+    env = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")}
+    env["PYTHONPATH"] = str(Path(__file__).resolve().parents[1])
+    out = subprocess.run([sys.executable, "-c", "import bench.__main__, os; "
+                          "print(os.environ.get('OPENBLAS_NUM_THREADS'), os.environ.get('OMP_NUM_THREADS'))"],
+                         capture_output=True, text=True, env=env, check=True)
+    assert out.stdout.split() == ["1", "1"], out.stdout
