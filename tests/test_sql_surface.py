@@ -81,7 +81,7 @@ def test_every_table_and_view_has_a_comment(tmp_path):
     assert [n for n, cm in tables + views if not (cm and len(cm) > 20)] == []
 
 
-def test_schema_doc_is_generated_from_the_database_and_current(tmp_path):
+def test_schema_doc_is_generated_from_the_database_and_current(tmp_path, monkeypatch):
     text = schema_doc.render_fresh()
     committed = (REPO / "docs" / "schema.md").read_text()
     assert text == committed, "docs/schema.md is stale: python -m seatrial.store.schema_doc docs/schema.md"
@@ -91,15 +91,10 @@ def test_schema_doc_is_generated_from_the_database_and_current(tmp_path):
     assert schema_doc.main([str(tmp_path / "s.md")]) == 0
     assert (tmp_path / "s.md").read_text() == committed
     # an option is a usage error, not a file name (a file named `--help` was once committed)
-    monkey = tmp_path / "cwd"
-    monkey.mkdir()
-    import os
-    old = os.getcwd()
-    os.chdir(monkey)
-    try:
-        assert schema_doc.main(["--help"]) == 2 and list(monkey.iterdir()) == []
-    finally:
-        os.chdir(old)
+    cwd = tmp_path / "cwd"
+    cwd.mkdir()
+    monkeypatch.chdir(cwd)
+    assert schema_doc.main(["--help"]) == 2 and list(cwd.iterdir()) == []
 
 
 def test_no_name_needs_quoting_or_collides(tmp_path):
