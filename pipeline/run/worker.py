@@ -279,8 +279,8 @@ def process_trials(batch: list[TrialJob]) -> list[TrialResult]:
 
 def process_vessel(job: VesselJob) -> VesselResult:
     """The vessel-level steps of one vessel: reload each trial's normalized Parquet and the
-    detection stored in it (:func:`stored_detection`: the trial phase's, with the sidecar),
-    compute the vessel-scope criterion rows and weighting factors, the model
+    detection stored in it (:func:`stored_detection`: the trial phase's, with the sidecar)
+    when the gaps or the traces need them, compute the vessel-scope criterion rows and weighting factors, the model
     gaps (``job.run_gaps``) and the rerun traces the policy asks for (a trial not changed
     by this run keeps its existing trace unless its gap is large). Reads
     ``OUT/normalized/``; writes only ``OUT/traces/`` (atomically). A failing step becomes a
@@ -290,8 +290,15 @@ def process_vessel(job: VesselJob) -> VesselResult:
     vessel = job.vessel
     out = VesselResult(vessel_id=vessel.id)
     frames, dets, kt = {}, {}, {}
+    # the vessel criterion and weights need only the K/T rows; the frames and detections are
+    # reloaded for the gap step and the traces alone (a --no-gaps --traces none run had read
+    # every normalized Parquet of the vessel again, 3 worker-s for 1000 trials, to drop it)
+    reload = job.run_gaps or job.trace_policy != "none"
     for trial in job.trials:
         trial_id = trial.trial_id
+        kt[trial_id] = list(trial.kt_rows)
+        if not reload:
+            continue
         try:
             frame, det, note = stored_detection(Path(job.out_dir) / trial.normalized_path, vessel)
             frames[trial_id], dets[trial_id] = frame, det
@@ -299,7 +306,6 @@ def process_vessel(job: VesselJob) -> VesselResult:
                 out.warnings.append(f"{trial_id}: {note}")
         except Exception as exc:
             out.warnings.append(f"{trial_id}: cannot reload for vessel-level steps: {exc}")
-        kt[trial_id] = list(trial.kt_rows)
     t0 = time.perf_counter()
     all_kt = [r for rows in kt.values() for r in rows]
     try:
