@@ -41,10 +41,11 @@ def archive(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def reference(archive, tmp_path_factory):
-    """The serial run with the two phases one after the other (every trial batch written
-    before the first vessel job): the tables the overlapped local and Dask runs must give."""
+    """The serial run with the two phases one after the other (every trial batch written, in
+    its own transaction, before the first vessel job): the tables the overlapped local and
+    Dask runs, which write several finished batches together, must give."""
     out = tmp_path_factory.mktemp("ref")
-    summary = _run(archive, out, executor="serial", overlap=False)
+    summary = _run(archive, out, executor="serial", overlap=False, flush_batches=1)
     return out, summary, snapshot(out)
 
 
@@ -200,6 +201,32 @@ def test_without_overlap_every_trial_batch_goes_first(archive, tmp_path, monkeyp
     log, _ = _recorded_run(archive, tmp_path / "out", monkeypatch, overlap=False)
     kinds = [k for k, _ in log]
     assert kinds == ["trials"] * 6 + ["vessel"] * 2
+
+
+def test_finished_results_are_written_together(archive, reference, tmp_path, monkeypatch):
+    """Finished batches wait in the driver's buffer and are written in one transaction
+    (driver._ResultBuffer): with flush_batches=4 and no time limit, the six one-trial
+    batches of the serial run (two in flight at a time) are written as 4 (ship0's three and
+    ship1's first: ship0's vessel job is then due), then 2 with ship0's vessel result (no
+    trial batch is left to wait for), then ship1's vessel result: three transactions
+    instead of eight, the reference's tables. With flush_batches=1 the results are written
+    as soon as they are collected."""
+    calls = []
+    write = runner._write_results
+
+    def recording(con, trial_results, vessel_results, *a, **kw):
+        calls.append((len(trial_results), [r.vessel_id for r in vessel_results]))
+        return write(con, trial_results, vessel_results, *a, **kw)
+
+    monkeypatch.setattr(runner, "_write_results", recording)
+    _run(archive, tmp_path / "grouped", executor="serial", batch_size=1, flush_batches=4, flush_s=1e9)
+    assert calls == [(4, []), (2, ["ship0"]), (0, ["ship1"])], calls
+    assert_same_tables(reference[2], snapshot(tmp_path / "grouped"), rtol=FLOAT_RTOL)
+    calls.clear()
+    _run(archive, tmp_path / "single", executor="serial", batch_size=1, flush_batches=1, flush_s=1e9)
+    # what finished together (the serial executor's two tasks in flight) is written at once
+    assert calls == [(2, []), (2, []), (1, ["ship0"]), (1, []), (0, ["ship1"])], calls
+    assert_same_tables(reference[2], snapshot(tmp_path / "single"), rtol=FLOAT_RTOL)
 
 
 def test_schema_version_newer_than_the_code_is_refused(tmp_path):

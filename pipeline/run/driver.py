@@ -13,10 +13,10 @@ can resume from:
 3. ``_write_vessels_and_files``: the vessels, the non-trial ledger rows and the files
    gone from the archive, in one transaction;
 4. ``_run_phases``: trial batches and vessel jobs through one executor, overlapped: each
-   trial batch's results in one transaction (``_write_trial_results``) that also marks its
-   vessels pending; a vessel's job starts once all its trial batches are written, each
-   vessel result in one transaction that takes the vessel off ``pending_vessels``
-   (``_write_vessel_result``);
+   finished trial batches and vessel results written together in one transaction
+   (``_write_results``; ``_ResultBuffer`` decides when: every few batches, or sooner), which
+   marks the trials' vessels pending and takes the written vessels off
+   ``pending_vessels``; a vessel's job starts once all its trial batches are written;
 5. ``_finish``: the traces' blueprint and the views.
 
 A kill at any point keeps the committed transactions; since the database is written as a
@@ -83,6 +83,10 @@ class RunOptions:
     strict: bool = False         # exit code 3 when a file is rejected in the ledger
     report: bool = True          # write the HTML fleet report OUT/report/index.html
     overlap: bool = True         # vessel jobs start while trial batches still run (False: after the last one)
+    # finished results are written together (``_ResultBuffer``): when this many trial batches
+    # are waiting, or the oldest waited this long [s], or no trial batch is left to run
+    flush_batches: int = 4
+    flush_s: float = 2.0
 
 
 @dataclass
@@ -486,10 +490,11 @@ def _run_phases(con, ex: Executor, diff: _LedgerDiff, out: Path, opts: RunOption
     already pending from an earlier run at once): it is built from the database then, so it
     sees exactly the rows a run without overlap would show it. Due vessel jobs are submitted
     before the remaining trial batches; at most two tasks per worker are in flight (the
-    driver holds no more results than that). Each trial batch is written in one
-    transaction (``_write_trial_results``, which marks its vessels pending), each vessel
-    result in one (``_write_vessel_result``, which takes its vessel off
-    ``pending_vessels``); a pending vessel whose vessel.toml is now invalid or missing loses
+    driver holds no more results than that, beside the buffer). Finished results wait in a
+    ``_ResultBuffer`` (at most ``opts.flush_batches`` trial batches, ``opts.flush_s``
+    seconds, and never once no trial batch is left) and are written in one transaction
+    (``_write_results``: the trial rows mark their vessels pending, a vessel result takes
+    its vessel off ``pending_vessels``); a pending vessel whose vessel.toml is now invalid or missing loses
     its vessel-level results and leaves ``pending_vessels`` in one transaction, once its
     trials are re-rejected. A kill keeps what was committed; the next run redoes the rest
     from the ledger and ``pending_vessels``. Timings: ``trials_phase`` and ``vessels_phase``
@@ -517,7 +522,29 @@ def _run_phases(con, ex: Executor, diff: _LedgerDiff, out: Path, opts: RunOption
             vessel_due(v)
     in_flight: dict[Future, str] = {}
     max_in_flight = max(2, workers * 2)
-    while trial_queue or vessel_queue or in_flight:
+    buf = _ResultBuffer(opts.flush_batches, opts.flush_s)
+
+    def flush() -> None:
+        nonlocal done_trials, done_vessels
+        trial_results, vessel_results = buf.take()
+        _write_results(con, trial_results, vessel_results, summary, diff.stale)
+        now = time.perf_counter() - t0
+        if trial_results:
+            done_trials += len(trial_results)
+            summary.timings["trials_phase"] = now
+            if opts.progress:
+                opts.progress("trials", done_trials, len(diff.jobs))
+            for v in sorted({r.file_row["vessel_id"] for r in trial_results}):
+                remaining[v] -= sum(1 for r in trial_results if r.file_row["vessel_id"] == v)
+                if remaining[v] == 0:
+                    vessel_due(v)
+        if vessel_results:
+            done_vessels += len(vessel_results)
+            summary.timings["vessels_phase"] = now
+            if opts.progress:
+                opts.progress("vessels", done_vessels, n_vessel_jobs)
+
+    while trial_queue or vessel_queue or in_flight or buf:
         while len(in_flight) < max_in_flight:
             if vessel_queue and (opts.overlap or not (trial_queue or "trials" in in_flight.values())):
                 job = _vessel_job(con, diff.vessels[vessel_queue.popleft()], out, opts, changed)
@@ -526,27 +553,12 @@ def _run_phases(con, ex: Executor, diff: _LedgerDiff, out: Path, opts: RunOption
                 in_flight[ex.submit(process_trial_batch, trial_queue.popleft())] = "trials"
             else:
                 break
-        finished, _ = wait(list(in_flight), return_when=FIRST_COMPLETED)
-        for fut in finished:
-            kind = in_flight.pop(fut)
-            if kind == "trials":
-                results = fut.result()
-                _write_trial_results(con, results, summary, diff.stale)
-                done_trials += len(results)
-                summary.timings["trials_phase"] = time.perf_counter() - t0
-                if opts.progress:
-                    opts.progress("trials", done_trials, len(diff.jobs))
-                for v in sorted({r.file_row["vessel_id"] for r in results}):
-                    remaining[v] -= sum(1 for r in results if r.file_row["vessel_id"] == v)
-                    if remaining[v] == 0:
-                        vessel_due(v)
-                del results
-            else:
-                _write_vessel_result(con, fut.result(), summary)
-                done_vessels += 1
-                summary.timings["vessels_phase"] = time.perf_counter() - t0
-                if opts.progress:
-                    opts.progress("vessels", done_vessels, n_vessel_jobs)
+        if in_flight:
+            finished, _ = wait(list(in_flight), timeout=buf.wait_s(), return_when=FIRST_COMPLETED)
+            for fut in finished:
+                buf.add(in_flight.pop(fut), fut.result())
+        if buf.due(trials_left=bool(trial_queue) or "trials" in in_flight.values()):
+            flush()
     summary.vessels_analysed.sort()
     summary.narratives = dict(sorted(summary.narratives.items()))
     summary.timings["phases"] = time.perf_counter() - t0
@@ -579,31 +591,93 @@ def _delete_vessel_results(con, vessel_id: str) -> None:
         con.execute(f"DELETE FROM {t} WHERE vessel_id = ?", [vessel_id])
 
 
+class _ResultBuffer:
+    """The finished trial batches and vessel results the driver has not written yet, in the
+    order they finished. Writing them together costs a transaction and one statement per
+    table for all of them instead of for each: a batch of 20 trials alone costs about 30 ms
+    of the driver's CPU, five together about 10 ms each (measured with the real results of
+    20-trial batches replayed into a fresh database), and on a 2-core machine every
+    CPU-second of the driver is taken from a worker. What waits here is not committed: a
+    kill loses it and the next run redoes it from the ledger, as for a batch in flight.
+
+    ``due``: write when ``batches`` trial batches wait, when the oldest result waited
+    ``max_s`` [s], or when no trial batch is left to run (then nothing more is worth waiting
+    for: the vessels' jobs are due)."""
+
+    def __init__(self, batches: int, max_s: float):
+        self.batches, self.max_s = max(1, batches), max_s
+        self.trials: list[list[TrialResult]] = []
+        self.vessels: list[VesselResult] = []
+        self.since: float | None = None
+
+    def __bool__(self) -> bool:
+        return bool(self.trials or self.vessels)
+
+    def add(self, kind: str, result) -> None:
+        (self.trials if kind == "trials" else self.vessels).append(result)
+        if self.since is None:
+            self.since = time.monotonic()
+
+    def wait_s(self) -> float | None:
+        """How long the driver may wait for the next result before this buffer is due (None:
+        as long as it takes, the buffer is empty)."""
+        return None if self.since is None else max(0.0, self.since + self.max_s - time.monotonic())
+
+    def due(self, trials_left: bool) -> bool:
+        return bool(self) and (not trials_left or len(self.trials) >= self.batches
+                               or time.monotonic() - self.since >= self.max_s)
+
+    def take(self) -> tuple[list[TrialResult], list[VesselResult]]:
+        trials = [r for batch in self.trials for r in batch]
+        vessels, self.trials, self.vessels, self.since = self.vessels, [], [], None
+        return trials, vessels
+
+
+def _write_results(con, trial_results: list[TrialResult], vessel_results: list[VesselResult],
+                   summary: RunSummary, stale: dict | None = None) -> None:
+    """Finished trial results (of one or more batches) and vessel results in one transaction
+    (``_write_trial_rows``, then ``_write_vessel_rows``: a vessel's result comes only after
+    its trials were committed by an earlier call); the counts, narratives
+    and timings go to ``summary`` after the COMMIT."""
+    with transaction(con):
+        if trial_results:
+            _write_trial_rows(con, trial_results, stale or {})
+        _write_vessel_rows(con, vessel_results)
+    _count_trial_results(trial_results, summary)
+    for res in vessel_results:
+        _count_vessel_result(res, summary)
+
+
 def _write_trial_results(con, results: list[TrialResult], summary: RunSummary,
                          stale: dict | None = None) -> None:
-    """One batch of trial results in one transaction: the ``files`` rows, the ``trials`` rows
-    and their child tables (replaced by (vessel_id, trial_id)), and the batch's vessels
-    added to ``pending_vessels``. ``stale``: path -> the pair a file had before, when its
-    trial id changed (its old rows go). Rows owned by another source file (a file removed
-    from the archive whose results are kept) are never deleted by a rejected file of the
-    same id; when an ingested file takes over such an id, the removed file's ledger row
-    says so. The counts go to ``summary`` after the COMMIT."""
-    stale = stale or {}
-    with transaction(con):
-        db.upsert(con, "files", [r.file_row for r in results], ["path"])
-        ok = [r for r in results if r.trial_row is not None]
-        bad = {(r.file_row["vessel_id"], r.file_row["trial_id"]): r.file_row["path"] for r in results
-               if r.trial_row is None and r.file_row.get("trial_id") and r.file_row.get("vessel_id")}
-        old = {stale[r.file_row["path"]]: r.file_row["path"] for r in results if r.file_row["path"] in stale}
-        owners = _trial_owners(con, list(bad) + list(old)
-                               + [(r.trial_row["vessel_id"], r.trial_row["trial_id"]) for r in ok])
-        # a changed file that is now rejected, or whose id changed: its old results go
-        _delete_trials(con, [k for k, path in {**bad, **old}.items() if owners.get(k, path) == path])
-        if ok:
-            _write_ingested(con, ok, owners)
-        vessels = sorted({r.file_row["vessel_id"] for r in results if r.file_row.get("vessel_id")})
-        if vessels:
-            db.upsert(con, "pending_vessels", [{"vessel_id": v} for v in vessels], ["vessel_id"])
+    """Trial results in one transaction (``_write_results`` without vessel results)."""
+    _write_results(con, results, [], summary, stale)
+
+
+def _write_trial_rows(con, results: list[TrialResult], stale: dict) -> None:
+    """Inside a transaction: the ``files`` rows, the ``trials`` rows and their child tables
+    (replaced by (vessel_id, trial_id)), and the results' vessels added to
+    ``pending_vessels``. ``stale``: path -> the pair a file had before, when its trial id
+    changed (its old rows go). Rows owned by another source file (a file removed from the
+    archive whose results are kept) are never deleted by a rejected file of the same id;
+    when an ingested file takes over such an id, the removed file's ledger row says so."""
+    db.upsert(con, "files", [r.file_row for r in results], ["path"])
+    ok = [r for r in results if r.trial_row is not None]
+    bad = {(r.file_row["vessel_id"], r.file_row["trial_id"]): r.file_row["path"] for r in results
+           if r.trial_row is None and r.file_row.get("trial_id") and r.file_row.get("vessel_id")}
+    old = {stale[r.file_row["path"]]: r.file_row["path"] for r in results if r.file_row["path"] in stale}
+    owners = _trial_owners(con, list(bad) + list(old)
+                           + [(r.trial_row["vessel_id"], r.trial_row["trial_id"]) for r in ok])
+    # a changed file that is now rejected, or whose id changed: its old results go
+    _delete_trials(con, [k for k, path in {**bad, **old}.items() if owners.get(k, path) == path])
+    if ok:
+        _write_ingested(con, ok, owners)
+    vessels = sorted({r.file_row["vessel_id"] for r in results if r.file_row.get("vessel_id")})
+    if vessels:
+        db.upsert(con, "pending_vessels", [{"vessel_id": v} for v in vessels], ["vessel_id"])
+
+
+def _count_trial_results(results: list[TrialResult], summary: RunSummary) -> None:
     for r in results:
         row = r.file_row
         if row["status"] == "ingested":
@@ -615,7 +689,7 @@ def _write_trial_results(con, results: list[TrialResult], summary: RunSummary,
 
 
 def _write_ingested(con, ok: list[TrialResult], owners: dict[tuple[str, str], str]) -> None:
-    """Inside ``_write_trial_results``' transaction: the ``trials`` rows and child tables of
+    """Inside ``_write_trial_rows``' transaction: the ``trials`` rows and child tables of
     the ingested results; a removed file whose trial id an ingested file now uses gets a
     ledger reason naming it."""
     ids = [(r.trial_row["vessel_id"], r.trial_row["trial_id"]) for r in ok]
@@ -666,25 +740,40 @@ def _vessel_job(con, vessel: Vessel, out: Path, opts: RunOptions,
 
 
 def _write_vessel_result(con, res: VesselResult, summary: RunSummary) -> None:
-    """One vessel's results in one transaction: its vessel-scope criterion rows, weighting
-    factors, model gaps and narrative (kept as they were when the gap step failed with
-    warnings and returned none), its trials' trace paths, and the vessel taken off
-    ``pending_vessels``. The narrative, warnings and timings go to ``summary`` after."""
-    with transaction(con):
-        con.execute("DELETE FROM criterion WHERE vessel_id = ? AND trial_id IS NULL", [res.vessel_id])
-        db.replace_children(con, "criterion", "vessel_id", [], res.tables.get("criterion", []))
-        db.replace_children(con, "weighting_factors", "vessel_id", [res.vessel_id],
-                            res.tables.get("weighting_factors", []))
-        if "model_gaps" in res.tables or not res.warnings:
-            db.replace_children(con, "model_gaps", "vessel_id", [res.vessel_id], res.tables.get("model_gaps", []))
-            db.replace_children(con, "gap_narratives", "vessel_id", [res.vessel_id],
-                                [{"vessel_id": res.vessel_id, "narrative": res.narrative}] if res.narrative else [])
-        if res.traces:  # one statement for all the vessel's traces (one per trace cost 40 ms a vessel)
-            con.execute("UPDATE trials SET trace_path = t.rel FROM (SELECT unnest(?) AS trial_id, unnest(?) AS rel) "
-                        "AS t WHERE trials.vessel_id = ? AND trials.trial_id = t.trial_id "
-                        "AND trials.trace_path IS DISTINCT FROM t.rel",
-                        [list(res.traces), list(res.traces.values()), res.vessel_id])
-        con.execute("DELETE FROM pending_vessels WHERE vessel_id = ?", [res.vessel_id])
+    """One vessel's results in one transaction (``_write_results`` without trial results)."""
+    _write_results(con, [], [res], summary)
+
+
+def _write_vessel_rows(con, results: list[VesselResult]) -> None:
+    """Inside a transaction, for these vessels together (one statement per table for all of
+    them): their vessel-scope criterion rows, weighting factors, model gaps and narratives
+    (a vessel's kept as they were when its gap step failed with warnings and returned none),
+    their trials' trace paths, and the vessels taken off ``pending_vessels``."""
+    if not results:
+        return
+    ids = [res.vessel_id for res in results]
+
+    def rows(table: str, of: list[VesselResult] = results) -> list[dict]:
+        return [row for res in of for row in res.tables.get(table, [])]
+
+    con.execute("DELETE FROM criterion WHERE vessel_id IN (SELECT unnest(?)) AND trial_id IS NULL", [ids])
+    db.replace_children(con, "criterion", "vessel_id", [], rows("criterion"))
+    db.replace_children(con, "weighting_factors", "vessel_id", ids, rows("weighting_factors"))
+    gapped = [res for res in results if "model_gaps" in res.tables or not res.warnings]
+    db.replace_children(con, "model_gaps", "vessel_id", [res.vessel_id for res in gapped], rows("model_gaps", gapped))
+    db.replace_children(con, "gap_narratives", "vessel_id", [res.vessel_id for res in gapped],
+                        [{"vessel_id": res.vessel_id, "narrative": res.narrative} for res in gapped if res.narrative])
+    traces = [(res.vessel_id, t, rel) for res in results for t, rel in res.traces.items()]
+    if traces:  # one statement for all the traces (one per trace cost 40 ms a vessel)
+        con.execute("UPDATE trials SET trace_path = t.rel FROM (SELECT unnest(?) AS vessel_id, unnest(?) AS trial_id, "
+                    "unnest(?) AS rel) AS t WHERE trials.vessel_id = t.vessel_id AND trials.trial_id = t.trial_id "
+                    "AND trials.trace_path IS DISTINCT FROM t.rel",
+                    [[v for v, _, _ in traces], [t for _, t, _ in traces], [r for _, _, r in traces]])
+    con.execute("DELETE FROM pending_vessels WHERE vessel_id IN (SELECT unnest(?))", [ids])
+
+
+def _count_vessel_result(res: VesselResult, summary: RunSummary) -> None:
+    """After the COMMIT: a written vessel result's narrative, warnings and timings."""
     summary.narratives[res.vessel_id] = res.narrative
     log.info("vessel %s analysed: %d trace(s), %d warning(s)", res.vessel_id, len(res.traces),
              len(res.warnings), extra={"vessel": res.vessel_id, "warnings": len(res.warnings)})
