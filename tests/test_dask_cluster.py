@@ -129,3 +129,38 @@ def test_executor_slots_come_from_the_cluster(cluster):
     address, _ = cluster
     with make_executor("dask", workers=7, scheduler=address) as ex:
         assert executor_slots(ex, 7) == N_WORKERS
+
+
+def _worker_settings() -> dict:
+    """What a worker process runs with: its environment and the Dask settings of
+    seatrial.run.executor.LOCAL_CLUSTER_CONFIG (run in the worker)."""
+    import dask
+
+    return {"MALLOC_TRIM_THRESHOLD_": os.environ.get("MALLOC_TRIM_THRESHOLD_"),
+            "OMP_NUM_THREADS": os.environ.get("OMP_NUM_THREADS"),
+            "profile": dask.config.get("distributed.worker.profile.enabled"),
+            "tick": dask.config.get("distributed.admin.tick.interval"),
+            "stealing": dask.config.get("distributed.scheduler.work-stealing")}
+
+
+def test_the_local_cluster_runs_with_the_run_configuration():
+    """The LocalCluster a run starts (no --scheduler) is configured for batch work
+    (seatrial.run.executor.LOCAL_CLUSTER_CONFIG, measured in ARCHITECTURE.md "Executors and
+    scale"): its workers are spawned without the nanny's MALLOC_TRIM_THRESHOLD_=65536 (which
+    made glibc return and re-fault every large array: 190-260 k minor page faults per worker
+    on 200 trials instead of 50 k), with
+    the statistical profiler off and a 500 ms event-loop tick; Dask's own pre-spawn defaults
+    that we keep (one BLAS thread) are still there; the client fetches results straight from
+    the workers. The configuration is the run's only: outside it, Dask's defaults stand."""
+    import dask
+
+    from seatrial.run.executor import make_executor
+
+    with make_executor("dask", workers=1) as ex:
+        got = ex.submit(_worker_settings).result(timeout=WAIT_S)
+        client = ex._client
+        assert client.direct_to_workers is True
+    assert got == {"MALLOC_TRIM_THRESHOLD_": None, "OMP_NUM_THREADS": "1", "profile": False,
+                   "tick": "500ms", "stealing": False}, got
+    assert dask.config.get("distributed.worker.profile.enabled") is True  # Dask's default again
+    assert dask.config.get("distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_") == 65536

@@ -212,6 +212,32 @@ def make_executor(kind: str = DEFAULT_EXECUTOR, workers: int | None = None,
         raise ValueError(f"Parameter `executor`: '{kind}' is not one of {EXECUTORS}")
 
 
+# The Dask configuration of the LocalCluster a run starts (`--executor dask` without
+# `--scheduler`; a cluster started elsewhere keeps its own). Dask's defaults suit interactive
+# clusters of many short tasks; a run's tasks are trial batches and vessel jobs of a second
+# or more, on as many workers as cores, and the scheduler, the nannies and the client live in
+# the driver, which is also the single DuckDB writer: every CPU-second they spend is taken
+# from the workers. ARCHITECTURE.md "Executors and scale" has the measurements:
+#   MALLOC_TRIM_THRESHOLD_ unset: the nanny sets 65536 before spawning a worker, which also
+#     fixes glibc's mmap threshold, so every large array is mapped, faulted in and returned
+#     to the system again;
+#   the worker's statistical profiler (a stack sample of every thread each 10 ms) off;
+#   the event-loop health tick every 500 ms instead of 20 ms, the nannies' memory check and
+#     the system monitor (for the dashboard, which a run does not start) less often;
+#   no work stealing: the driver keeps at most two tasks per worker in flight, there is
+#     nothing queued to steal.
+# With direct_to_workers the client fetches a result from its worker, not through the
+# scheduler (both in the driver: the bytes crossed its event loop twice).
+LOCAL_CLUSTER_CONFIG = {
+    "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "500ms",
+    "distributed.worker.memory.monitor-interval": "500ms",
+    "distributed.admin.system-monitor.interval": "2s",
+    "distributed.scheduler.work-stealing": False,
+}
+
+
 @contextlib.contextmanager
 def _dask_executor(Client, LocalCluster, workers: int, scheduler: str | None) -> Iterator[Executor]:
     """A Dask client's executor: on the cluster at ``scheduler``, else on a LocalCluster of
@@ -225,8 +251,12 @@ def _dask_executor(Client, LocalCluster, workers: int, scheduler: str | None) ->
         finally:
             client.close()
     else:
-        with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                          dashboard_address=None, silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
+        import dask
+
+        with dask.config.set(LOCAL_CLUSTER_CONFIG), \
+                LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                             dashboard_address=None, silence_logs=logging.ERROR) as cluster, \
+                Client(cluster, direct_to_workers=True) as client:
             client.run(import_stages)
             yield client.get_executor(pure=False)
 
