@@ -34,6 +34,8 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 PER_VESSEL = 20
 SAMPLE_S = 0.1  # how often the process tree's memory and CPU are read from /proc
+SCALING_SAMPLE_S = 1.0  # the same for the scaling runs: reading /proc takes CPU from 2 workers, not 1
+SCALING_ROUNDS = 3  # 1-worker / 2-worker pairs per executor, alternating; the figure is their median
 
 
 def _simulate(root: Path, n_trials: int, seed: int = 11) -> float:
@@ -127,8 +129,8 @@ def _role(pid: int, parent: int | None, root: int) -> str:
     return cmd[:60]
 
 
-def run_tree(cmd: list[str], env: dict | None = None, cwd: Path | None = None) -> dict:
-    """Run ``cmd`` and sample its process tree every SAMPLE_S: the peak RSS (VmHWM) and the
+def run_tree(cmd: list[str], env: dict | None = None, cwd: Path | None = None, sample_s: float = SAMPLE_S) -> dict:
+    """Run ``cmd`` and sample its process tree every ``sample_s``: the peak RSS (VmHWM) and the
     CPU seconds of every process (the CPU of the last SAMPLE_S of each process is missed).
     Returns wall [s], the return code, stdout/stderr, the largest sampled peak, the driver's
     peak, per-role peaks and the CPU seconds of the whole tree."""
@@ -167,7 +169,7 @@ def run_tree(cmd: list[str], env: dict | None = None, cwd: Path | None = None) -
         pid, status, rusage = os.wait4(proc.pid, os.WNOHANG)
         if pid:
             break
-        time.sleep(SAMPLE_S)
+        time.sleep(sample_s)
     wall = time.perf_counter() - t0
     proc.returncode = os.waitstatus_to_exitcode(status)
     for t in readers:
@@ -196,12 +198,12 @@ def run_tree(cmd: list[str], env: dict | None = None, cwd: Path | None = None) -
 
 
 def _run(archive: Path, out: Path, executor: str, workers: int = 2, traces: str = "flagged",
-         gaps: bool = True, report: bool = True) -> dict:
+         gaps: bool = True, report: bool = True, sample_s: float = SAMPLE_S) -> dict:
     """One `seatrial run` in a child process (its tree sampled, ``run_tree``) and its summary."""
     cmd = [sys.executable, "-m", "seatrial", "run", str(archive), "--out", str(out), "--executor", executor,
            "--workers", str(workers), "--traces", traces, "--no-progress", "-q",
            "--gaps" if gaps else "--no-gaps", "--report" if report else "--no-report"]
-    r = run_tree(cmd, env=dict(os.environ, PYTHONPATH=str(REPO)), cwd=REPO)
+    r = run_tree(cmd, env=dict(os.environ, PYTHONPATH=str(REPO)), cwd=REPO, sample_s=sample_s)
     if r["rc"] != 0:
         raise RuntimeError(f"run failed (exit {r['rc']}): {r['stderr'][-2000:]}")
     r["summary"] = json.loads((out / "run_summary.json").read_text())
@@ -294,31 +296,41 @@ def main(quick: bool = False) -> list[dict]:
     return figs
 
 
-def _scaling(base: Path, arch: Path, n_files: int, ratio, figure) -> list[dict]:
+def _scaling(base: Path, arch: Path, n_files: int, ratio, figure, rounds: int = SCALING_ROUNDS) -> list[dict]:
     """1 vs 2 workers of each executor on the trial phase (``--no-gaps --traces none
-    --no-report``): the ratio of the two ``trials_phase`` seconds, measured here, one after
-    the other on the same archive."""
+    --no-report``): ``rounds`` pairs, one after the other on the same archive (1 worker,
+    then 2), the tree sampled every SCALING_SAMPLE_S. Every pair's ratio of ``trials_phase``
+    seconds is printed; the figure is the median pair's (the machine's speed drifts by tens
+    of per cent from one minute to the next: a pair run back to back is the comparison)."""
     figs = []
     for executor in ("dask", "local"):
-        phase = {}
+        pairs = []
+        for rnd in range(rounds):
+            phase = {}
+            for workers in (1, 2):
+                out = base / f"scale_{executor}_{workers}"
+                r = _run(arch, out, executor, workers, traces="none", gaps=False, report=False,
+                         sample_s=SCALING_SAMPLE_S)
+                phase[workers] = r["summary"]["timings"]["trials_phase"]
+                print(f"    {executor} round {rnd + 1} {workers} worker(s): trial phase {phase[workers]:.1f} s; workers "
+                      f"ran {r['cpu_by_role_s'].get('worker', 0.0):.1f} s, waited "
+                      f"{r['cpu_wait_by_role_s'].get('worker', 0.0):.1f} s for a CPU; driver "
+                      f"{r['cpu_by_role_s'].get('driver', 0.0):.1f} s", flush=True)
+                shutil.rmtree(out, ignore_errors=True)
+            pairs.append(phase)
+        pairs.sort(key=lambda p: p[1] / p[2])
+        mid = pairs[len(pairs) // 2]
         for workers in (1, 2):
-            out = base / f"scale_{executor}_{workers}"
-            r = _run(arch, out, executor, workers, traces="none", gaps=False, report=False)
-            phase[workers] = r["summary"]["timings"]["trials_phase"]
-            print(f"    {executor} {workers} worker(s): trial phase {phase[workers]:.1f} s; workers ran "
-                  f"{r['cpu_by_role_s'].get('worker', 0.0):.1f} s, waited {r['cpu_wait_by_role_s'].get('worker', 0.0):.1f} s "
-                  f"for a CPU; driver {r['cpu_by_role_s'].get('driver', 0.0):.1f} s", flush=True)
-            figs.append(figure(f"fleet.{n_files}_trials.{executor}_{workers}w.worker_cpu_wait",
-                               r["cpu_wait_by_role_s"].get("worker", 0.0), "s",
-                               note="runnable but waiting for a CPU: other processes held the cores"))
-            figs.append(figure(f"fleet.{n_files}_trials.{executor}_{workers}w.trials_phase", phase[workers], "s",
-                               clock="wall", workers=workers))
-            shutil.rmtree(out, ignore_errors=True)
-        figs.append(ratio(f"fleet.{n_files}_trials.{executor}.scaling_2_over_1", phase[1], phase[2],
+            figs.append(figure(f"fleet.{n_files}_trials.{executor}_{workers}w.trials_phase", mid[workers], "s",
+                               clock="wall", workers=workers, note="the median pair's"))
+        figs.append(ratio(f"fleet.{n_files}_trials.{executor}.scaling_2_over_1", mid[1], mid[2],
                           f"fleet.{n_files}_trials.{executor}_2w.trials_phase", "s",
-                          note="trial phase, 1 worker's seconds / 2 workers' (issue #14 item 3: at least 1.8)"))
-        print(f"  {executor}: trial phase 1 worker {phase[1]:.1f} s, 2 workers {phase[2]:.1f} s: "
-              f"{phase[1] / phase[2]:.2f}x", flush=True)
+                          pairs=[round(p[1] / p[2], 3) for p in pairs],
+                          note=f"trial phase, 1 worker's seconds / 2 workers', median of {len(pairs)} pairs "
+                               f"(issue #14 item 3: at least 1.8)"))
+        print(f"  {executor}: trial phase 1 worker / 2 workers, {len(pairs)} pairs: "
+              + ", ".join(f"{p[1]:.1f}/{p[2]:.1f} s = {p[1] / p[2]:.2f}x" for p in pairs)
+              + f"; median {mid[1] / mid[2]:.2f}x", flush=True)
     return figs
 
 
