@@ -76,23 +76,34 @@ def test_process_vessel_reads_the_trials_by_name(sample_run, tmp_path):
     assert res.vessel_id == vid
 
 
-def test_a_vessel_job_without_gaps_or_traces_reads_no_parquet(sample_run, tmp_path):
+def test_a_vessel_job_without_gaps_or_traces_reads_no_parquet(sample_run, tmp_path, monkeypatch):
     """--no-gaps --traces none: the vessel step needs only the K/T rows the job carries, so it
     does not reload the normalized Parquet (it had read every file of the vessel again, about
-    3 worker-s per 1000 trials, to drop it). With no normalized/ directory at all it gives,
-    without a warning, the criterion and weighting rows of the same job run where the files
-    are there and reloaded (for the traces)."""
+    3 worker-s per 1000 trials, to drop it). It gives the criterion and weighting rows of the
+    same job run where the files are reloaded (for the traces); a file that is gone is still
+    told, by name, as the reloading job tells it."""
+    from seatrial.run import worker
+
     src, _ = sample_run
     jobs, *_ = _vessel_jobs(src)
     vid, job = max(jobs.items(), key=lambda vj: len(vj[1].trials))
-    bare = tmp_path / "bare"
-    bare.mkdir()
-    res = process_vessel(dataclasses.replace(job, out_dir=str(bare), trace_policy="none", run_gaps=False))
-    assert res.warnings == []
-    assert not (bare / "traces").exists()
     full = tmp_path / "full"
     shutil.copytree(src / "normalized", full / "normalized")
     ref = process_vessel(dataclasses.replace(job, out_dir=str(full), trace_policy=TRACE_FLAGGED, run_gaps=False))
     assert not any("cannot reload" in w for w in ref.warnings), ref.warnings
+
+    reads = []
+    real = worker.stored_detection
+    monkeypatch.setattr(worker, "stored_detection", lambda *a, **k: reads.append(a) or real(*a, **k))
+    res = process_vessel(dataclasses.replace(job, out_dir=str(full), trace_policy="none", run_gaps=False))
+    assert reads == [] and res.warnings == []
     assert res.tables["criterion"] and res.tables["criterion"] == ref.tables["criterion"]
     assert res.tables["weighting_factors"] == ref.tables["weighting_factors"]
+
+    lost = job.trials[0]
+    (full / lost.normalized_path).unlink()
+    res = process_vessel(dataclasses.replace(job, out_dir=str(full), trace_policy="none", run_gaps=False))
+    assert reads == [] and res.tables["criterion"] == ref.tables["criterion"]
+    (warning,) = res.warnings
+    assert warning.startswith(f"{lost.trial_id}: cannot reload for vessel-level steps: normalized Parquet missing")
+    assert str(lost.normalized_path) in warning

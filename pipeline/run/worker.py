@@ -293,14 +293,19 @@ def process_vessel(job: VesselJob) -> VesselResult:
     # the vessel criterion and weights need only the K/T rows; the frames and detections are
     # reloaded for the gap step and the traces alone (a --no-gaps --traces none run had read
     # every normalized Parquet of the vessel again, 3 worker-s for 1000 trials, to drop it)
+    # (a stat still tells of a lost file: the next run with gaps or traces could not use it)
     reload = job.run_gaps or job.trace_policy != "none"
     for trial in job.trials:
         trial_id = trial.trial_id
         kt[trial_id] = list(trial.kt_rows)
+        path = Path(job.out_dir) / trial.normalized_path
         if not reload:
+            if not path.is_file():
+                out.warnings.append(f"{trial_id}: cannot reload for vessel-level steps: "
+                                    f"normalized Parquet missing: {path}")
             continue
         try:
-            frame, det, note = stored_detection(Path(job.out_dir) / trial.normalized_path, vessel)
+            frame, det, note = stored_detection(path, vessel)
             frames[trial_id], dets[trial_id] = frame, det
             if note:
                 out.warnings.append(f"{trial_id}: {note}")
