@@ -10,6 +10,7 @@ import os
 import shutil
 import subprocess
 import sys
+from concurrent.futures import Future
 from pathlib import Path
 
 import numpy as np
@@ -227,6 +228,66 @@ def test_finished_results_are_written_together(archive, reference, tmp_path, mon
     # what finished together (the serial executor's two tasks in flight) is written at once
     assert calls == [(2, []), (2, []), (1, ["ship0"]), (1, []), (0, ["ship1"])], calls
     assert_same_tables(reference[2], snapshot(tmp_path / "single"), rtol=FLOAT_RTOL)
+
+
+class _LazyFuture(Future):
+    """A task that runs when ``_fifo_wait`` collects it, or when its result is asked for."""
+
+    def __init__(self, fn, args, kwargs):
+        super().__init__()
+        self.task = (fn, args, kwargs)
+
+    def run(self):
+        if not self.done():
+            fn, args, kwargs = self.task
+            self.set_result(fn(*args, **kwargs))
+
+    def result(self, timeout=None):
+        self.run()
+        return super().result(timeout)
+
+
+class _LazyExecutor(SerialExecutor):
+    """A deterministic stand-in for a pool whose tasks are still running while the driver
+    waits: a task runs only when ``_fifo_wait`` collects it, oldest first."""
+
+    def submit(self, fn, /, *args, **kwargs):
+        return _LazyFuture(fn, args, kwargs)
+
+
+def _fifo_wait(futures, timeout=None, return_when=None):
+    """concurrent.futures.wait for _LazyExecutor: runs the oldest pending task, returns it."""
+    fut = futures[0]  # the driver's dict keeps submit order, and collected tasks leave it
+    fut.run()
+    return {fut}, set(futures[1:])
+
+
+def test_results_are_written_once_nothing_is_left_to_submit(archive, reference, tmp_path, monkeypatch):
+    """driver._ResultBuffer: once no task is queued, a finished result is written at once,
+    without waiting for the trial batches still in flight: only a write can make a vessel
+    job due, and a worker that finishes finds nothing else to do (waiting for the last
+    batches had left the workers idle at the end of the trial phase: the last vessel result
+    came 2.7 s after the last trial batch of 1000 trials, against 0.7 s). Six one-trial
+    batches, two tasks in flight, each finishing in submit order: the first four are
+    written together (flush_batches=4; ship0's vessel job becomes due), then ship1's fifth
+    batch (its sixth is queued) waits; once the sixth is submitted nothing is queued, and
+    ship0's vessel result is written with the fifth while the sixth is still running."""
+    from seatrial.run import executor
+
+    calls = []
+    write = runner._write_results
+
+    def recording(con, trial_results, vessel_results, *a, **kw):
+        calls.append((len(trial_results), [r.vessel_id for r in vessel_results]))
+        return write(con, trial_results, vessel_results, *a, **kw)
+
+    monkeypatch.setattr(runner, "_write_results", recording)
+    monkeypatch.setattr(runner, "wait", _fifo_wait)
+    monkeypatch.setattr(executor, "SerialExecutor", _LazyExecutor)
+    _run(archive, tmp_path / "lazy", executor="serial", batch_size=1, flush_batches=4, flush_s=1e9,
+         report=False)  # the report draws its figures in the executor, waiting for them itself
+    assert calls == [(4, []), (1, ["ship0"]), (1, []), (0, ["ship1"])], calls
+    assert_same_tables(reference[2], snapshot(tmp_path / "lazy"), rtol=FLOAT_RTOL)
 
 
 def test_schema_version_newer_than_the_code_is_refused(tmp_path):

@@ -84,7 +84,7 @@ class RunOptions:
     report: bool = True          # write the HTML fleet report OUT/report/index.html
     overlap: bool = True         # vessel jobs start while trial batches still run (False: after the last one)
     # finished results are written together (``_ResultBuffer``): when this many trial batches
-    # are waiting, or the oldest waited this long [s], or no trial batch is left to run
+    # are waiting, or the oldest waited this long [s], or no task is left to submit
     flush_batches: int = 4
     flush_s: float = 2.0
 
@@ -492,7 +492,7 @@ def _run_phases(con, ex: Executor, diff: _LedgerDiff, out: Path, opts: RunOption
     before the remaining trial batches; at most two tasks per worker are in flight (the
     driver holds no more results than that, beside the buffer). Finished results wait in a
     ``_ResultBuffer`` (at most ``opts.flush_batches`` trial batches, ``opts.flush_s``
-    seconds, and never once no trial batch is left) and are written in one transaction
+    seconds, and never once no task is queued) and are written in one transaction
     (``_write_results``: the trial rows mark their vessels pending, a vessel result takes
     its vessel off ``pending_vessels``); a pending vessel whose vessel.toml is now invalid or missing loses
     its vessel-level results and leaves ``pending_vessels`` in one transaction, once its
@@ -557,7 +557,7 @@ def _run_phases(con, ex: Executor, diff: _LedgerDiff, out: Path, opts: RunOption
             finished, _ = wait(list(in_flight), timeout=buf.wait_s(), return_when=FIRST_COMPLETED)
             for fut in finished:
                 buf.add(in_flight.pop(fut), fut.result())
-        if buf.due(trials_left=bool(trial_queue) or "trials" in in_flight.values()):
+        if buf.due(queued=bool(trial_queue or vessel_queue)):
             flush()
     summary.vessels_analysed.sort()
     summary.narratives = dict(sorted(summary.narratives.items()))
@@ -601,8 +601,11 @@ class _ResultBuffer:
     kill loses it and the next run redoes it from the ledger, as for a batch in flight.
 
     ``due``: write when ``batches`` trial batches wait, when the oldest result waited
-    ``max_s`` [s], or when no trial batch is left to run (then nothing more is worth waiting
-    for: the vessels' jobs are due)."""
+    ``max_s`` [s], or when no task is queued to be submitted: then a worker finishing its
+    task would find nothing to do, and only a write can give it work (the vessel jobs its
+    trial batches make due). Waiting for the trial batches still in flight there had left
+    the workers idle at the end of the trial phase: the last vessel result came 2.7 s after
+    the last trial batch of 1000 trials, against 0.7 s when each batch was written at once."""
 
     def __init__(self, batches: int, max_s: float):
         self.batches, self.max_s = max(1, batches), max_s
@@ -623,8 +626,8 @@ class _ResultBuffer:
         as long as it takes, the buffer is empty)."""
         return None if self.since is None else max(0.0, self.since + self.max_s - time.monotonic())
 
-    def due(self, trials_left: bool) -> bool:
-        return bool(self) and (not trials_left or len(self.trials) >= self.batches
+    def due(self, queued: bool) -> bool:
+        return bool(self) and (not queued or len(self.trials) >= self.batches
                                or time.monotonic() - self.since >= self.max_s)
 
     def take(self) -> tuple[list[TrialResult], list[VesselResult]]:
