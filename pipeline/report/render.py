@@ -67,21 +67,25 @@ def print_run(console, summary) -> None:
 
         method_order = {m: i for i, m in enumerate(METHODS)}
         full_scale = "scale_ratio" in kt and bool((kt["scale_ratio"].fillna(1.0) != 1.0).any())
+        # one sort and one pass (a groupby with a sort per trial took 3.5 s for 1000 trials);
+        # d, trig, first_side and imo_pass are the trial's, the same on each of its rows
+        kt = kt.assign(_order=kt["method"].map(method_order)).sort_values(
+            ["vessel_id", "trial_id", "_order"], kind="stable", na_position="last")
+        firsts = ~kt.duplicated(["vessel_id", "trial_id"]).to_numpy()
         rows = []
-        for (vid, tid), g in kt.groupby(["vessel_id", "trial_id"], sort=True):
-            first = g.iloc[0]
-            label = zigzag_label(first["d"], first["trig"])
-            zz = f"{label} {first['first_side'] or ''}".strip() if label else "-"
-            imo = {True: "pass", False: "FAIL"}.get(first["imo_pass"], "-") if pd.notna(first["imo_pass"]) else "-"
-            for i, r in enumerate(g.sort_values("method", key=lambda m: m.map(method_order)).itertuples()):
-                ok = r.status == "ok"
-                rows.append({"vessel": vid if i == 0 else "", "trial": tid if i == 0 else "",
-                             "zigzag": zz if i == 0 else "", "method": r.method,
-                             "K [1/s]": f"{r.K:.4g}" if ok else "-", "T [s]": f"{r.T:.4g}" if ok else "-",
-                             "K'": f"{r.K_prime:.3f}" if ok else "-", "T'": f"{r.T_prime:.3f}" if ok else "-",
-                             "δr [°]": f"{r.delta_r:+.2f}" if ok and pd.notna(r.delta_r) else "-",
-                             **kt_speed_cells(r, ok, first=i == 0, full_scale=full_scale),
-                             "status": r.status, "IMO": imo if i == 0 else ""})
+        for first, r in zip(firsts, kt.itertuples(index=False)):
+            if first:
+                label = zigzag_label(r.d, r.trig)
+                zz = f"{label} {r.first_side or ''}".strip() if label else "-"
+                imo = {True: "pass", False: "FAIL"}.get(r.imo_pass, "-") if pd.notna(r.imo_pass) else "-"
+            ok = r.status == "ok"
+            rows.append({"vessel": r.vessel_id if first else "", "trial": r.trial_id if first else "",
+                         "zigzag": zz if first else "", "method": r.method,
+                         "K [1/s]": f"{r.K:.4g}" if ok else "-", "T [s]": f"{r.T:.4g}" if ok else "-",
+                         "K'": f"{r.K_prime:.3f}" if ok else "-", "T'": f"{r.T_prime:.3f}" if ok else "-",
+                         "δr [°]": f"{r.delta_r:+.2f}" if ok and pd.notna(r.delta_r) else "-",
+                         **kt_speed_cells(r, ok, first=first, full_scale=full_scale),
+                         "status": r.status, "IMO": imo if first else ""})
         print_frame(console, pd.DataFrame(rows), title="Nomoto K, T per zigzag trial by method; IMO verdict"
                     + ("; full scale by Froude scaling (scale_ratio)" if full_scale else ""))
     lam = frames["lambda"]
