@@ -17,10 +17,13 @@ if [ "$(id -u)" != 0 ]; then
     fi
 fi
 export DEBIAN_FRONTEND=noninteractive
+# Wait for dpkg's lock rather than fail: another apt-get (a second `make test` installing
+# the same package, unattended upgrades) holds it for a minute or two.
+LOCK="-o DPkg::Lock::Timeout=600"
 # Fetch the package lists only when they are absent or do not know chromium.
 if ! apt-cache show chromium >/dev/null 2>&1; then
-    $SUDO apt-get update -q
+    $SUDO apt-get $LOCK update -q
 fi
-$SUDO apt-get install -y -q --no-install-recommends chromium
+$SUDO apt-get $LOCK install -y -q --no-install-recommends chromium
 command -v chromium >/dev/null 2>&1 || command -v chromium-browser >/dev/null 2>&1
 echo "install_browser.sh: $(command -v chromium || command -v chromium-browser) installed"
