@@ -204,14 +204,8 @@ def test_without_overlap_every_trial_batch_goes_first(archive, tmp_path, monkeyp
     assert kinds == ["trials"] * 6 + ["vessel"] * 2
 
 
-def test_finished_results_are_written_together(archive, reference, tmp_path, monkeypatch):
-    """Finished batches wait in the driver's buffer and are written in one transaction
-    (driver._ResultBuffer): with flush_batches=4 and no time limit, the six one-trial
-    batches of the serial run (two in flight at a time) are written as 4 (ship0's three and
-    ship1's first: ship0's vessel job is then due), then 2 with ship0's vessel result (no
-    trial batch is left to wait for), then ship1's vessel result: three transactions
-    instead of eight, the reference's tables. With flush_batches=1 the results are written
-    as soon as they are collected."""
+def _record_writes(monkeypatch) -> list:
+    """Each driver._write_results call as (trial results, [vessel ids of the vessel results])."""
     calls = []
     write = runner._write_results
 
@@ -220,6 +214,18 @@ def test_finished_results_are_written_together(archive, reference, tmp_path, mon
         return write(con, trial_results, vessel_results, *a, **kw)
 
     monkeypatch.setattr(runner, "_write_results", recording)
+    return calls
+
+
+def test_finished_results_are_written_together(archive, reference, tmp_path, monkeypatch):
+    """Finished batches wait in the driver's buffer and are written in one transaction
+    (driver._ResultBuffer): with flush_batches=4 and no time limit, the six one-trial
+    batches of the serial run (two in flight at a time) are written as 4 (ship0's three and
+    ship1's first: ship0's vessel job is then due), then 2 with ship0's vessel result (no
+    task is left to submit), then ship1's vessel result: three transactions
+    instead of eight, the reference's tables. With flush_batches=1 the results are written
+    as soon as they are collected."""
+    calls = _record_writes(monkeypatch)
     _run(archive, tmp_path / "grouped", executor="serial", batch_size=1, flush_batches=4, flush_s=1e9)
     assert calls == [(4, []), (2, ["ship0"]), (0, ["ship1"])], calls
     assert_same_tables(reference[2], snapshot(tmp_path / "grouped"), rtol=FLOAT_RTOL)
@@ -274,14 +280,7 @@ def test_results_are_written_once_nothing_is_left_to_submit(archive, reference, 
     ship0's vessel result is written with the fifth while the sixth is still running."""
     from seatrial.run import executor
 
-    calls = []
-    write = runner._write_results
-
-    def recording(con, trial_results, vessel_results, *a, **kw):
-        calls.append((len(trial_results), [r.vessel_id for r in vessel_results]))
-        return write(con, trial_results, vessel_results, *a, **kw)
-
-    monkeypatch.setattr(runner, "_write_results", recording)
+    calls = _record_writes(monkeypatch)
     monkeypatch.setattr(runner, "wait", _fifo_wait)
     monkeypatch.setattr(executor, "SerialExecutor", _LazyExecutor)
     _run(archive, tmp_path / "lazy", executor="serial", batch_size=1, flush_batches=4, flush_s=1e9,
