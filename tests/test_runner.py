@@ -205,7 +205,7 @@ def test_without_overlap_every_trial_batch_goes_first(archive, tmp_path, monkeyp
 
 
 def _record_writes(monkeypatch) -> list:
-    """Each driver._write_results call as (trial results, [vessel ids of the vessel results])."""
+    """Each writes._write_results call as (trial results, [vessel ids of the vessel results])."""
     calls = []
     write = runner._write_results
 
@@ -219,7 +219,7 @@ def _record_writes(monkeypatch) -> list:
 
 def test_finished_results_are_written_together(archive, reference, tmp_path, monkeypatch):
     """Finished batches wait in the driver's buffer and are written in one transaction
-    (driver._ResultBuffer): with flush_batches=4 and no time limit, the six one-trial
+    (writes._ResultBuffer): with flush_batches=4 and no time limit, the six one-trial
     batches of the serial run (two in flight at a time) are written as 4 (ship0's three and
     ship1's first: ship0's vessel job is then due), then 2 with ship0's vessel result (no
     task is left to submit), then ship1's vessel result: three transactions
@@ -269,7 +269,7 @@ def _fifo_wait(futures, timeout=None, return_when=None):
 
 
 def test_results_are_written_once_nothing_is_left_to_submit(archive, reference, tmp_path, monkeypatch):
-    """driver._ResultBuffer: once no task is queued, a finished result is written at once,
+    """writes._ResultBuffer: once no task is queued, a finished result is written at once,
     without waiting for the trial batches still in flight: only a write can make a vessel
     job due, and a worker that finishes finds nothing else to do (waiting for the last
     batches had left the workers idle at the end of the trial phase: the last vessel result
