@@ -26,6 +26,7 @@ import pyarrow.parquet as pq
 from seatrial.atomic import atomic_write
 from seatrial.errors import SeatrialError, TrialDataError
 from seatrial.names import id_component
+from seatrial.report.traces import TRACE_NONE
 from seatrial.run.jobs import TrialJob, TrialResult, VesselJob, VesselResult
 from seatrial.vessel import TrialMeta, Vessel
 
@@ -294,7 +295,8 @@ def process_vessel(job: VesselJob) -> VesselResult:
     # reloaded for the gap step and the traces alone (a --no-gaps --traces none run had read
     # every normalized Parquet of the vessel again, 3 worker-s for 1000 trials, to drop it)
     # (a stat still tells of a lost file: the next run with gaps or traces could not use it)
-    reload = job.run_gaps or job.trace_policy != "none"
+    want_traces = job.trace_policy != TRACE_NONE
+    reload = job.run_gaps or want_traces
     for trial in job.trials:
         trial_id = trial.trial_id
         kt[trial_id] = list(trial.kt_rows)
@@ -335,7 +337,7 @@ def process_vessel(job: VesselJob) -> VesselResult:
             out.warnings.append(f"model gaps failed: {type(exc).__name__}: {exc}")
         out.timings["gaps"] = time.perf_counter() - t1
     t2 = time.perf_counter()
-    if job.trace_policy != "none":
+    if want_traces:
         from seatrial.report import traces
 
         for trial in job.trials:
