@@ -26,28 +26,20 @@ leaves the old database as it was, and the next run redoes the work from the led
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import hashlib
 import itertools
 import json
 import logging
 import math
-import os
-import signal
-import threading
 import time
 import uuid
 from collections import Counter, defaultdict, deque
 from collections.abc import Iterable
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, wait
 from dataclasses import dataclass, field
-from datetime import datetime, timezone
 from pathlib import Path
 
-import duckdb
-
-from seatrial import __version__
 from seatrial.atomic import write_text_atomic
 from seatrial.errors import SeatrialError
 from seatrial.report.traces import DEFAULT_TRACE_POLICY, TRACE_NONE
@@ -55,6 +47,22 @@ from seatrial.resources import FORMATS_DIR
 from seatrial.run.executor import DEFAULT_EXECUTOR, LOCAL, SERIAL, executor_slots, make_executor
 from seatrial.run.jobs import TrialJob, TrialResult, VesselJob, VesselTrial
 from seatrial.run.lock import RunLock
+from seatrial.run.outcome import (  # noqa: F401  (EXIT_*, RunInterrupted, TEST_KILL_ENV: read here by the CLI and tests)
+    EXIT_CHECKS_FAILED,
+    EXIT_FATAL,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    EXIT_REJECTED,
+    EXIT_USAGE,
+    TEST_KILL_ENV,
+    RunInterrupted,
+    _kill_hook,
+    _record_run,
+    _sigterm_raises,
+    _test_kill_point,
+    _utc_now,
+    run_exit_code,
+)
 from seatrial.run.scan import ArchiveEntry, ArchiveError, bytes_or_empty, io_reason, scan_archive
 from seatrial.run.worker import process_trials, process_vessel
 from seatrial.run.writes import _delete_trials, _delete_vessel_results, _ResultBuffer, _trial_owners, _write_results
@@ -113,7 +121,7 @@ class RunSummary:
     started_at: str = ""          # ISO 8601, UTC
     finished_at: str = ""         # ISO 8601, UTC
     rejected_in_ledger: int = 0   # files whose ledger status is rejected after the run (what --strict counts)
-    exit_code: int = 0            # EXIT_* below; recorded in the runs table
+    exit_code: int = 0            # outcome.EXIT_*; recorded in the runs table
     error: str | None = None      # the fatal error of a failed run
     report_path: str | None = None  # OUT/report/index.html when written
 
@@ -661,118 +669,3 @@ def write_table(out: Path, table: str, frame) -> int:
     with RunLock(out), db.open_for_writing(out / DB_NAME) as con, transaction(con):
         con.execute(f"DELETE FROM {table}")
         return db.replace_children(con, table, "vessel_id", [], frame.to_dict("records"))
-
-
-# --------------------------------------------------------------------------- exit codes, run record, signals
-
-# Exit codes of `seatrial run` (documented in `seatrial run --help` and ARCHITECTURE.md
-# "Commands"). When several apply, the highest wins (4 over 3).
-EXIT_OK = 0
-EXIT_FATAL = 1          # archive missing, database held by a writer, internal error
-EXIT_USAGE = 2          # bad option (Typer/Click)
-EXIT_REJECTED = 3       # --strict: a file is rejected in the ledger (this run or an earlier one)
-EXIT_CHECKS_FAILED = 4  # a data check of sql/checks/ returned rows
-EXIT_INTERRUPTED = 143  # SIGTERM (128 + 15): clean stop, committed batches kept
-
-
-class RunInterrupted(SeatrialError, RuntimeError):
-    """The run got SIGTERM and stopped cleanly (workers shut down, lock released)."""
-
-
-def run_exit_code(summary: RunSummary, strict: bool) -> int:
-    """The exit code of a run that completed: data checks first, then --strict."""
-    if summary.failed_checks:
-        return EXIT_CHECKS_FAILED
-    if strict and summary.rejected_in_ledger:
-        return EXIT_REJECTED
-    return EXIT_OK
-
-
-def _utc_now() -> str:
-    return datetime.now(timezone.utc).isoformat(timespec="microseconds")
-
-
-def _record_run(con, summary: RunSummary, after_error: bool = False) -> None:
-    """One row of the ``runs`` table (sql/schema/070_runs.sql) for this run."""
-    summary.finished_at = _utc_now()
-    row = {"run_id": summary.run_id, "started_at": summary.started_at, "finished_at": summary.finished_at,
-           "seatrial_version": __version__, "archive": summary.archive,
-           "files_seen": summary.files_seen, "files_unchanged": summary.unchanged,
-           "files_ingested": summary.ingested, "files_rejected": summary.rejected,
-           "files_missing": summary.missing, "rejected_in_ledger": summary.rejected_in_ledger,
-           "vessels_analysed": len(summary.vessels_analysed),
-           "failed_checks": [name for name, _, _ in summary.failed_checks],
-           "exit_code": summary.exit_code, "error": summary.error}
-    if after_error:  # a signal between a BEGIN and its `with` body may have left a transaction open
-        with contextlib.suppress(duckdb.Error):
-            con.execute("ROLLBACK")
-    try:
-        with transaction(con):
-            db.upsert(con, "runs", [row], ["run_id"])
-    except Exception:
-        if not after_error:  # after a failed run, the original error is the one to report
-            raise
-
-
-class _SigtermFlag:
-    received = False
-
-
-@contextlib.contextmanager
-def _sigterm_raises():
-    """While the run is going, SIGTERM raises RunInterrupted in the main thread (once: a
-    second SIGTERM during the clean-up is only noted), so the executor, the database and
-    the lock are left through their normal exits. Outside the main thread signals cannot
-    be handled and the default stays."""
-    flag = _SigtermFlag()
-    if threading.current_thread() is not threading.main_thread():
-        yield flag
-        return
-
-    def handler(signum, frame):
-        if flag.received:
-            return
-        flag.received = True
-        raise RunInterrupted("stopped by SIGTERM: workers shut down, the batches written so far are "
-                             "kept; the next run goes on from there")
-
-    previous = signal.signal(signal.SIGTERM, handler)
-    try:
-        yield flag
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-
-
-# Test hook: SEATRIAL_TEST_KILL_AT=<point>:<n>[:<SIGNAL>] makes the driver send itself SIGNAL
-# (default KILL; TERM and STOP are useful too) at a deterministic moment, so crash tests do
-# not depend on wall-clock luck. Points: trials:<n> after the n-th committed batch of trial
-# results, vessels:<n> after the n-th committed vessel result, analysed:1 after every phase
-# (before the data checks and the runs row), replaced:1 after the new database replaced the
-# old one (before the lock is released). Read only here; unset in production.
-TEST_KILL_ENV = "SEATRIAL_TEST_KILL_AT"
-
-
-def _test_kill_point(point: str, n: int = 1) -> None:
-    spec = os.environ.get(TEST_KILL_ENV)
-    if not spec:
-        return
-    parts = spec.split(":")
-    if parts[0] == point and int(parts[1]) == n:
-        sig = parts[2].upper() if len(parts) > 2 else "KILL"
-        os.kill(os.getpid(), getattr(signal, sig if sig.startswith("SIG") else "SIG" + sig))
-
-
-def _kill_hook(progress):
-    """Wrap the progress callback (called after each committed trial batch and vessel result)
-    with the test kill points; the callback itself is unchanged."""
-    if not os.environ.get(TEST_KILL_ENV):
-        return progress
-    calls = Counter()
-
-    def wrapped(kind, done, total):
-        calls[kind] += 1
-        if progress:
-            progress(kind, done, total)
-        _test_kill_point(kind, calls[kind])
-
-    return wrapped
