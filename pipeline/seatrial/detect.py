@@ -314,7 +314,7 @@ def _nominal(value):
     return near if abs(near - value) <= STANDARD_ANGLE_SNAP_DEG else round(float(value), 1)
 
 
-def _side_of(meta_side):
+def side_of(meta_side):
     if meta_side is None:
         return None
     s = str(meta_side).strip().lower()
@@ -861,7 +861,7 @@ def detect_trial(frame: pd.DataFrame, vessel: Vessel | None, meta: TrialMeta | N
     trig, trigger_flag = _nominal_trigger(t, y, te, sides, exc, hw, meta.trigger_deg, rudder_nom)
     sidecar_flags = [f for f in (rudder_flag, trigger_flag) if f]
     first_side = sides[0]
-    ms = _side_of(meta.first_side)
+    ms = side_of(meta.first_side)
     if ms is not None and ms != first_side:
         warnings.append(f"sidecar first_side={meta.first_side} contradicts the rudder record; using the record")
 

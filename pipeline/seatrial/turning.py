@@ -284,7 +284,7 @@ def turning_detection(frame: pd.DataFrame, vessel: Vessel | None, meta: TrialMet
     Detection
         The detection (its fields and units in :class:`seatrial.detect.Detection`).
     """
-    from seatrial.detect import Detection, _side_of
+    from seatrial.detect import Detection, side_of
 
     meta = meta or TrialMeta()
     f = _window(frame, t_start, t_end)
@@ -299,7 +299,7 @@ def turning_detection(frame: pd.DataFrame, vessel: Vessel | None, meta: TrialMet
     if meta.rudder_deg is not None and abs(float(meta.rudder_deg) - hold.nominal_deg) > tp.RUDDER_SNAP_DEG:
         warnings.append(f"sidecar rudder_deg = {meta.rudder_deg:g} contradicts the record: the rudder was held at "
                         f"{hold.level_deg:+.1f} deg; using the record ({hold.nominal_deg:g} deg)")
-    ms = _side_of(meta.first_side)
+    ms = side_of(meta.first_side)
     if ms is not None and ms != hold.side:
         warnings.append(f"sidecar first_side = {meta.first_side} contradicts the rudder record "
                         f"({'starboard' if hold.side > 0 else 'port'}); using the record")

@@ -293,14 +293,14 @@ def test_two_hidden_effects_are_both_named(pair, mags):
 
 def _fit_problem(effects, seed=21, n_trials=3):
     """A Problem on prepared trials of unequal length (the last one cut short)."""
-    from seatrial import gaps
-    from seatrial.physics import gap_fit as gf
+    from seatrial.gaps.prepare import prepare_trial
+    from seatrial.physics import gap_model as gm
 
     _, trials = synthetic_vessel("nonlinear_damping", 0.1, seed, runs=((10.0, 1), (20.0, -1), (20.0, 1))[:n_trials])
     tid, fr, det = trials[-1]
     trials[-1] = (tid, fr.iloc[: len(fr) * 2 // 3].reset_index(drop=True), det)
-    prepared = [gaps._prepare(t, f, d, 1.0) for t, f, d in trials]
-    return gf.Problem(gf.Spec(tuple(effects)), prepared, 1.0), prepared
+    prepared = [prepare_trial(t, f, d, 1.0) for t, f, d in trials]
+    return gm.Problem(gm.Spec(tuple(effects)), prepared, 1.0), prepared
 
 
 @pytest.mark.parametrize("effects", [("neutral_rudder", "wave_yaw"), ("heading_drift", "wave_yaw")])
@@ -363,7 +363,7 @@ def test_integrator_fit_reuses_the_residual_batch_for_its_jacobian(monkeypatch):
 
 
 def _speed_context(drop: float, tries: list[tuple[float, float, float]]) -> dict:
-    """The base row's speed context (seatrial.gaps.rows._vessel_context) of one 20 deg trial whose
+    """The base row's speed context (seatrial.gaps.rows.vessel_context) of one 20 deg trial whose
     speed drops by ``drop`` and the speed-loss candidate's (dBIC, whitened reduction, exponent) per step."""
     return {"speed": {"by_rudder_deg": {"20": {"drop": [drop, drop]}}}, "speed_varies": True,
             "speed_loss": [{"step": i + 1, "d_bic": d, "reduction": r, "exponent": p}
@@ -373,11 +373,11 @@ def _speed_context(drop: float, tries: list[tuple[float, float, float]]) -> dict
 def test_speed_loss_verdict_names_the_test_each_step_failed():
     """A step that removed 7.7 % of the residual (above the 5 % floor) but with ΔBIC +1.0 failed the
     BIC test, not the floor (kvlcc2 MMG 1:45.7, before: 'removes at most 7.7 % ... below the 5 % floor')."""
-    from seatrial.gaps import _speed_loss_verdict
+    from seatrial.gaps.narrative import speed_loss_verdict
 
     # the verdict reads the base row's context (issue #22 item 6: the text from the table's numbers)
     ctx = _speed_context(0.27, [(3.2, 0.0, 0.17), (1.0, 0.077, 0.17), (-40.0, 0.02, 0.17)])
-    text = _speed_loss_verdict(ctx, effects=[])
+    text = speed_loss_verdict(ctx, effects=[])
     step1, step2, step3 = text.split("; at step ")
     assert "ΔBIC not below -10 and under the 5 % floor" in step1
     assert "7.7 %" in step2 and "(ΔBIC not below -10)" in step2 and "floor" not in step2
@@ -388,10 +388,10 @@ def test_speed_loss_verdict_names_the_test_each_step_failed():
 def test_speed_loss_verdict_when_another_effect_fitted_better():
     """Speed loss passing both tests but beaten by another candidate is not 'does not explain the gap'
     (MMG KVLCC2 1:45.7 at full scale: step 2 ΔBIC -244.8, 7.5 %, second order named instead)."""
-    from seatrial.gaps import _speed_loss_verdict
+    from seatrial.gaps.narrative import speed_loss_verdict
 
     ctx = _speed_context(0.33, [(-38.2, 0.02, 0.21), (-244.8, 0.075, 0.21)])
-    text = _speed_loss_verdict(ctx, effects=["heading_drift", "second_order"])
+    text = speed_loss_verdict(ctx, effects=["heading_drift", "second_order"])
     assert "(another effect fitted better)" in text and "passed both tests at step 2" in text
     assert "does not explain the gap" not in text
 

@@ -51,40 +51,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from seatrial.gaps.metrics import _gaps, _half_cycle_metrics, _rms_all, _trial_gap, concentration  # noqa: F401
-from seatrial.gaps.narrative import (  # noqa: F401 - re-exported (tests)
-    _asymmetry_text,
-    _fmt_param,
-    _narrative,
-    _speed_line,
-    _speed_loss_verdict,
-    _step_line,
-    fmt_estimate,
-    kt_text,
-)
-from seatrial.gaps.prepare import (  # noqa: F401 - re-exported (tests, docs)
-    FIT_DT_S,
-    MAX_FIT_TRIALS,
-    _approach,
-    _at_full_scale,
-    _choose_fit_trials,
-    _half_cycles,
-    _prepare,
-    _prepare_vessel,
-    _VesselTrials,
-)
-from seatrial.gaps.rows import _build_rows, _on_frame, _param_json, _rows_for, _trial_params, _vessel_context  # noqa: F401
-from seatrial.gaps.search import (  # noqa: F401 - re-exported
-    BIC_THRESHOLD,
-    CI_GATE,
-    MAX_STEPS,
-    TIE_BIC,
-    _evaluate_held,
-    _fit_base,
-    _search,
-    _select,
-    _Step,
-)
+from seatrial.gaps.metrics import concentration, rms_all, trial_gaps
+from seatrial.gaps.narrative import narrative_text
+from seatrial.gaps.prepare import MAX_FIT_TRIALS, prepare_vessel
+from seatrial.gaps.rows import build_rows, on_frame, param_json, vessel_context
+from seatrial.gaps.search import evaluate_held, fit_base, search_steps
+
+__all__ = ["GapReport", "vessel_gaps"]
 
 
 @dataclass(frozen=True)
@@ -128,25 +101,25 @@ def vessel_gaps(vessel, trials) -> GapReport:
     IdentificationError
         If no zigzag trial is usable.
     """
-    vt = _prepare_vessel(vessel, trials, MAX_FIT_TRIALS)
-    scale, base = _fit_base(vt)
-    steps, final, sel_log = _search(vt, scale, base)
-    held = _evaluate_held(vt, scale, base, final, steps)
-    base_gaps = _gaps(base, vt.fitted)
-    sims = {tr.trial_id: {"base": _on_frame(tr, base.model_raw[i]), "extended": _on_frame(tr, final.model_raw[i])}
+    vt = prepare_vessel(vessel, trials, MAX_FIT_TRIALS)
+    scale, base = fit_base(vt)
+    steps, final, sel_log = search_steps(vt, scale, base)
+    held = evaluate_held(vt, scale, base, final, steps)
+    base_gaps = trial_gaps(base, vt.fitted)
+    sims = {tr.trial_id: {"base": on_frame(tr, base.model_raw[i]), "extended": on_frame(tr, final.model_raw[i])}
             for i, tr in enumerate(vt.fitted)}
-    sims.update({tr.trial_id: {"base": _on_frame(tr, mb), "extended": _on_frame(tr, mf)}
+    sims.update({tr.trial_id: {"base": on_frame(tr, mb), "extended": on_frame(tr, mf)}
                  for tr, _, _, mb, mf in held})
-    base_json = _param_json(base, None, vt.fitted)
+    base_json = param_json(base, None, vt.fitted)
     base_json["concentration"] = concentration(vt.fitted, base, base_gaps)
-    base_json["context"] = _vessel_context(vt, base, base_json, held, sel_log)
-    rows = _build_rows(vt, base, base_gaps, steps, final, held, MAX_FIT_TRIALS, base_json)
+    base_json["context"] = vessel_context(vt, base, base_json, held, sel_log)
+    rows = build_rows(vt, base, base_gaps, steps, final, held, MAX_FIT_TRIALS, base_json)
     vessel_rows = {r["step"]: r for r in rows if r["trial_id"] == ""}
     for st in steps:
         st.row.update(vessel_rows[st.index])
     base_row = dict(vessel_rows[0], params=base_json)
-    out_steps = [{"step": 0, "effect": "base", "rms_deg": _rms_all(base), "params": base_json}]
-    out_steps += [{"step": st.index, "effect": st.effect, "rms_deg": _rms_all(st.fit), "d_bic": st.d_bic,
+    out_steps = [{"step": 0, "effect": "base", "rms_deg": rms_all(base), "params": base_json}]
+    out_steps += [{"step": st.index, "effect": st.effect, "rms_deg": rms_all(st.fit), "d_bic": st.d_bic,
                    "params": st.params_json, "candidates": st.candidates} for st in steps]
-    return GapReport(rows=rows, narrative=_narrative(base_row, steps, vt.fitted, vt.skipped),
+    return GapReport(rows=rows, narrative=narrative_text(base_row, steps, vt.fitted, vt.skipped),
                      simulations=sims, effects=tuple(st.effect for st in steps), steps=out_steps)

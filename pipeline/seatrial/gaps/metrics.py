@@ -11,7 +11,7 @@ import numpy as np
 from seatrial.physics.gap_fit import Fit, Trial
 
 
-def _half_cycle_metrics(tr: Trial, psi_model: np.ndarray) -> list[dict]:
+def half_cycle_metrics(tr: Trial, psi_model: np.ndarray) -> list[dict]:
     out = []
     n = tr.t_raw.size
     bounds = list(tr.hc_start) + [n]
@@ -38,9 +38,9 @@ def _half_cycle_metrics(tr: Trial, psi_model: np.ndarray) -> list[dict]:
     return out
 
 
-def _trial_gap(tr: Trial, psi_model: np.ndarray) -> dict:
+def trial_gap(tr: Trial, psi_model: np.ndarray) -> dict:
     e = tr.heading_raw - psi_model
-    hcs = _half_cycle_metrics(tr, psi_model)
+    hcs = half_cycle_metrics(tr, psi_model)
     os_err = [h["overshoot_error_deg"] for h in hcs if h["overshoot_error_deg"] is not None]
     tm = [h["t_ext_meas"] for h in hcs]
     ts = [h["t_ext_model"] for h in hcs]
@@ -59,11 +59,11 @@ def _trial_gap(tr: Trial, psi_model: np.ndarray) -> dict:
     }
 
 
-def _gaps(fit: Fit, trials: list[Trial]) -> dict[str, dict]:
-    return {tr.trial_id: _trial_gap(tr, m) for tr, m in zip(trials, fit.model_raw)}
+def trial_gaps(fit: Fit, trials: list[Trial]) -> dict[str, dict]:
+    return {tr.trial_id: trial_gap(tr, m) for tr, m in zip(trials, fit.model_raw)}
 
 
-def _rms_all(fit: Fit) -> float:
+def rms_all(fit: Fit) -> float:
     return fit.rms_raw
 
 

@@ -18,7 +18,7 @@ import numpy as np
 
 from seatrial.gaps import causes
 from seatrial.gaps.estimates import ridge
-from seatrial.gaps.search import BIC_THRESHOLD, TIE_BIC, _Step
+from seatrial.gaps.search import BIC_THRESHOLD, TIE_BIC, SearchStep
 from seatrial.physics.gap_fit import ALPHA_R2_BOUNDS, MIN_RSS_REDUCTION, Trial
 
 #: printed to 4 significant digits (K, T and their combinations; effect parameters by their se)
@@ -29,7 +29,7 @@ def _g(v: float, digits: int = 4) -> str:
     return f"{v:.{digits}g}"
 
 
-def _fmt_param(nm: str, v: float, se: float, at_bound: str | None = None, unit: str = "") -> str:
+def fmt_param(nm: str, v: float, se: float, at_bound: str | None = None, unit: str = "") -> str:
     """``name = value ± se unit`` (an identified estimate) or the at-bound wording."""
     if at_bound:  # where the search stopped: never printed as an estimate with an error
         return f"{nm} = {v:.4g} {unit} (at the {at_bound} bound of the search, not identified)".replace("  ", " ")
@@ -57,13 +57,13 @@ def fmt_estimate(nm: str, e: dict, label: str | None = None) -> str:
     label = label or nm
     unit = e.get("unit", "")
     if e.get("at_bound"):
-        return _fmt_param(label, e["value"], float("nan"), e["at_bound"], unit)
+        return fmt_param(label, e["value"], float("nan"), e["at_bound"], unit)
     if e.get("identified"):
         if e.get("interval") == "profile":
             return f"{label} = {_g(e['value'])} {unit} ({_interval(e)})".replace("  ", " ")
         if label in _FOUR_DIGITS:
             return f"{label} = {e['value']:.4g} ± {e['se']:.2g} {unit}".rstrip()
-        return _fmt_param(label, e["value"], e["se"], None, unit)
+        return fmt_param(label, e["value"], e["se"], None, unit)
     return f"{label} not identified ({_interval(e)} {unit})".replace("  ", " ").replace(" )", ")")
 
 
@@ -140,7 +140,7 @@ def _scale_note(ctx: dict) -> str:
     return " at full scale" if abs(ctx.get("scale_ratio", 1.0) - 1.0) > 1e-12 else ""
 
 
-def _asymmetry_text(st: _Step, trials: list[Trial], ctx: dict) -> str:
+def asymmetry_text(st: SearchStep, trials: list[Trial], ctx: dict) -> str:
     """What a fitted neutral rudder angle says, with the evidence of the straight approaches.
 
     A delta_r only says that equal port and starboard rudder do not give equal yaw. A ship
@@ -175,7 +175,7 @@ def _asymmetry_text(st: _Step, trials: list[Trial], ctx: dict) -> str:
                   "do not settle which.")
 
 
-def _wind_text(st: _Step, trials: list[Trial], ctx: dict) -> str:
+def _wind_text(st: SearchStep, trials: list[Trial], ctx: dict) -> str:
     """The wind step: the rudder offset the wind acts as, per trial, and the fitted gain against
     the one the particulars predict (Blendermann 1994 with the leeway's hull moment)."""
     e = st.params_json["wind_gain_deg"]
@@ -205,7 +205,7 @@ def _wind_text(st: _Step, trials: list[Trial], ctx: dict) -> str:
     return txt
 
 
-def _refusal_text(st: _Step) -> str:
+def _refusal_text(st: SearchStep) -> str:
     if not st.refused:
         return ""
     return " " + " ".join(f"A per-trial {name.replace('_', ' ')} scored better but is not named first: {why}."
@@ -237,7 +237,7 @@ def _concentration_text(c: dict) -> str:
     return "; ".join(parts)
 
 
-def _speed_line(ctx: dict) -> str:
+def speed_line(ctx: dict) -> str:
     """The measured speed, at full scale (and the model scale for a model test), and its change in
     the zigzags with its sign: a drop or a rise (a model that accelerates through the record)."""
     sp = ctx.get("speed") or {}
@@ -277,7 +277,7 @@ def _speed_line(ctx: dict) -> str:
     return f"  Measured speed: approach {app}; " + "; ".join(changes) + "."
 
 
-def _speed_loss_verdict(ctx: dict, effects: list[str]) -> str:
+def speed_loss_verdict(ctx: dict, effects: list[str]) -> str:
     """Why a measured speed drop is (not) named as speed loss (``effects``: the effects named)."""
     groups = (ctx.get("speed") or {}).get("by_rudder_deg") or {}
     drops = [g["drop"][1] for g in groups.values() if "drop" in g]
@@ -316,7 +316,7 @@ def _speed_loss_verdict(ctx: dict, effects: list[str]) -> str:
                    "speed as these scalings predict: the speed drop does not explain the gap.")
 
 
-def _per_trial_text(st: _Step) -> str:
+def _per_trial_text(st: SearchStep) -> str:
     tp = []
     for nm, unit in st.info.trial_params:
         if nm == "phase_deg":
@@ -326,7 +326,7 @@ def _per_trial_text(st: _Step) -> str:
     return "; ".join(tp)
 
 
-def _step_line(st: _Step, trials: list[Trial], ctx: dict) -> str:
+def step_line(st: SearchStep, trials: list[Trial], ctx: dict) -> str:
     """The narrative line of one step: its parameters (as far as identified), the refit K and T,
     dBIC, a refused catch-all, the caveats, the effect's meaning and causes, the gap after it."""
     fit, name, info, pj = st.fit, st.effect, st.info, st.params_json
@@ -364,7 +364,7 @@ def _step_line(st: _Step, trials: list[Trial], ctx: dict) -> str:
         caveat += (" Course instability (n1 < 0) was not tried: the stable cubic does not lean toward n1 = 0 "
                    "(the gate of docs/model_gaps.md).")
     if name == "neutral_rudder":
-        expl = _asymmetry_text(st, trials, ctx)
+        expl = asymmetry_text(st, trials, ctx)
     elif name == "wind":
         expl = _wind_text(st, trials, ctx)
     elif name == "heading_drift":
@@ -416,7 +416,7 @@ def _model_scale_text(ctx: dict, est: dict) -> str:
             f"at model scale {kt}, L = {ms['L_m']:.4g} m, U = {_fmt_speed(ms['U_mps'])} m/s")
 
 
-def _narrative(base_row: dict, steps: list[_Step], trials: list[Trial], skipped: list[str]) -> str:
+def narrative_text(base_row: dict, steps: list[SearchStep], trials: list[Trial], skipped: list[str]) -> str:
     """The text for a naval architect, from the rows (module docstring): the trials, the base model
     and where its gap concentrates, the speed, each step, the remaining gap, the held trials, the
     speed-loss verdict, the end."""
@@ -432,17 +432,17 @@ def _narrative(base_row: dict, steps: list[_Step], trials: list[Trial], skipped:
              f"Base model: first-order Nomoto, {kt_text(est, ctx['record_s'])} ({kp}{_speed_source_text(ctx)})"
              f"{_model_scale_text(ctx, est)}; gap: {_gap_line(base_row)}.",
              f"  The gap concentrates {_concentration_text(est['concentration'])}."]
-    sp_line = _speed_line(ctx)
+    sp_line = speed_line(ctx)
     if sp_line:
         lines.append(sp_line)
-    lines += [_step_line(st, trials, ctx) for st in steps]
+    lines += [step_line(st, trials, ctx) for st in steps]
     if steps:
         lines.append(f"  Remaining gap concentrates {_concentration_text(steps[-1].params_json['concentration'])}.")
     if ctx["n_held"]:
         lines.append(f"  Fitted on {ctx['n_fitted']} of {ctx['n_zigzags']} zigzags (both amplitudes and sides); "
                      f"the other {ctx['n_held']} evaluated with the final model: heading RMS error "
                      f"{ctx['held_rms_deg']:.2f}° (base model {ctx['held_base_rms_deg']:.2f}°).")
-    sl = _speed_loss_verdict(ctx, [st.effect for st in steps])
+    sl = speed_loss_verdict(ctx, [st.effect for st in steps])
     if sl:
         lines.append(sl)
     last = len(steps) + 1

@@ -1,9 +1,9 @@
 """The gap workflow's view of a vessel's zigzags (seatrial.gaps, docs/model_gaps.md "Method" 1, 7).
 
-Each zigzag on the vessel's common fit grid with cell-mean rudder (:func:`_prepare`: half-cycles,
-speed per cell, the straight approach), a model test brought to full scale (:func:`_at_full_scale`),
-and the split into the trials fitted on and those only evaluated (:func:`_prepare_vessel`,
-:func:`_choose_fit_trials`). Units: time [s], angles [deg], speeds [m/s].
+Each zigzag on the vessel's common fit grid with cell-mean rudder (:func:`prepare_trial`: half-cycles,
+speed per cell, the straight approach), a model test brought to full scale (:func:`at_full_scale`),
+and the split into the trials fitted on and those only evaluated (:func:`prepare_vessel`,
+:func:`choose_fit_trials`). Units: time [s], angles [deg], speeds [m/s].
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ FIT_DT_S = 1.0  # fit grid [s]: heading dynamics with T >= 10 s need no more; ga
 MAX_FIT_TRIALS = 8  # zigzags a vessel's model is fitted on; the others are evaluated with it (cost)
 
 
-def _half_cycles(rudder: np.ndarray, amp: float) -> tuple[np.ndarray, np.ndarray]:
+def half_cycles(rudder: np.ndarray, amp: float) -> tuple[np.ndarray, np.ndarray]:
     """Half-cycle starts (where the rudder starts moving to the new side) and sides."""
     side = np.zeros(rudder.size, dtype=int)
     side[rudder > 0.5 * amp] = 1
@@ -110,7 +110,7 @@ def _wind_on_cells(frame, ok: np.ndarray, tr: np.ndarray, t_nodes: np.ndarray, s
                    "ship_speed_mps": u, "load_mean": float(np.mean(q))}
 
 
-def _prepare(trial_id: str, frame, detection, h: float, u0: float | None = None, windage=None,
+def prepare_trial(trial_id: str, frame, detection, h: float, u0: float | None = None, windage=None,
              u_ref: float | None = None) -> Trial:
     """The gap workflow's view of one zigzag on the fit grid ``h`` [s]. ``u0``: the trial's
     measured approach speed [m/s], the reference of its speed cells and speed drop; None: the
@@ -144,7 +144,7 @@ def _prepare(trial_id: str, frame, detection, h: float, u0: float | None = None,
     trig = getattr(detection, "trigger_nominal_deg", None)
     if trig is None or not np.isfinite(trig) or trig <= 0:
         trig = amp
-    hc_start, hc_side = _half_cycles(dr, float(amp))
+    hc_start, hc_side = half_cycles(dr, float(amp))
     fs = getattr(detection, "first_side", None)
     first_side = int(fs) if fs in (1, -1) else (int(hc_side[0]) if hc_side.size else 1)
     k_exec = int(hc_start[0]) if hc_start.size else 0
@@ -157,14 +157,14 @@ def _prepare(trial_id: str, frame, detection, h: float, u0: float | None = None,
             u0 = res.speed_mps if res.source == "measured" else None
         speed, varies = _speed_on_cells(tr, sp_raw, t, u0)
     wload, wsum = _wind_on_cells(frame, ok, tr, t, sp_raw, windage, u_ref)
-    app = _approach(tr, dr, pr, sp_raw, k_exec, u0)
+    app = approach_summary(tr, dr, pr, sp_raw, k_exec, u0)
     if wsum:
         app["wind"] = wsum
     return Trial(trial_id, t, heading, ubar, tr, dr, pr, speed, varies, t_raw - t0, float(amp),
                   float(trig), first_side, r0, float(pr[k_exec]), hc_start, hc_side, app, wind_load=wload)
 
 
-def _approach(t: np.ndarray, rudder: np.ndarray, heading: np.ndarray, speed: np.ndarray | None,
+def approach_summary(t: np.ndarray, rudder: np.ndarray, heading: np.ndarray, speed: np.ndarray | None,
               k_exec: int, u0: float | None = None) -> dict:
     """The straight approach before the first execute: its length [s], mean rudder [deg],
     heading rate [deg/min] (least-squares slope), and the speed drop of the whole record
@@ -199,7 +199,7 @@ def _approach(t: np.ndarray, rudder: np.ndarray, heading: np.ndarray, speed: np.
 
 
 
-def _choose_fit_trials(trials: list[Trial], cap: int) -> tuple[list[int], list[int]]:
+def choose_fit_trials(trials: list[Trial], cap: int) -> tuple[list[int], list[int]]:
     """Indices of at most ``cap`` trials to fit on, the rest to evaluate only.
 
     Round robin over the (amplitude, first side) groups, in log order within a
@@ -222,13 +222,13 @@ def _choose_fit_trials(trials: list[Trial], cap: int) -> tuple[list[int], list[i
 
 
 @dataclass(frozen=True)
-class _VesselTrials:
+class VesselTrials:
     """A vessel's zigzags prepared on one fit grid: ``fitted`` (at most MAX_FIT_TRIALS, both
     amplitudes and sides) and ``held`` (evaluated only), the fit interval h [s], the length
     L [m] and the one speed U [m/s] of K' = K L/U, T' = T U/L and of the search's
     nondimensional bounds (the median of the trials' approach speeds), the trials skipped
     (reasons). For a model test (``scale_ratio`` != 1) everything is at full scale
-    (:func:`_prepare_vessel`)."""
+    (:func:`prepare_vessel`)."""
 
     vessel_id: str
     h: float
@@ -260,7 +260,7 @@ _SPEED_COLUMNS = ("speed_mps", "sog_mps", "stw_mps", "u_mps", "v_mps", "wind_rel
 _RATE_COLUMNS = ("yaw_rate_deg_s",)
 
 
-def _at_full_scale(frame, froude: float):
+def at_full_scale(frame, froude: float):
     """A model test's frame at full scale by Froude similarity (docs/conventions.md §5 "Model
     scale"): t times ``froude`` = sqrt(lambda), speeds times it, yaw rates over it; angles are
     unchanged. The frame itself is not modified."""
@@ -277,7 +277,7 @@ def _at_full_scale(frame, froude: float):
     return out
 
 
-def _prepare_vessel(vessel, trials, cap: int = MAX_FIT_TRIALS) -> _VesselTrials:
+def prepare_vessel(vessel, trials, cap: int = MAX_FIT_TRIALS) -> VesselTrials:
     """The zigzag trials of ``trials`` (see :func:`vessel_gaps`) on one fit grid (FIT_DT_S, or
     the coarsest logging interval if coarser), split into the trials fitted on and those only
     evaluated (at most ``cap`` fitted). The speed U is the median of the trials' approach speeds (each trial's one
@@ -285,14 +285,14 @@ def _prepare_vessel(vessel, trials, cap: int = MAX_FIT_TRIALS) -> _VesselTrials:
     speed when none is measured.
 
     A model test (vessel ``scale_ratio`` lambda != 1) is analysed at full scale (Froude: times
-    and speeds times sqrt(lambda), L times lambda; :func:`_at_full_scale`), so the workflow's
+    and speeds times sqrt(lambda), L times lambda; :func:`at_full_scale`), so the workflow's
     fixed times (the 1 s fit grid, the 30 s speed means, the bounds of dead time and wave
     period) mean what they mean for a ship, and a model test and its full-scale record give the
     same result: every time, rate, K and T of the rows and the narrative is at full scale."""
     vid = getattr(vessel, "id", "vessel")
     lam = float(getattr(vessel, "scale_ratio", 1.0) or 1.0)
     froude = math.sqrt(lam)
-    zz = [(str(tid), _at_full_scale(fr, froude), det) for tid, fr, det in trials
+    zz = [(str(tid), at_full_scale(fr, froude), det) for tid, fr, det in trials
           if getattr(det, "kind", "zigzag") == "zigzag"]
     dts = [float(np.median(np.diff(np.asarray(fr["t"], dtype=float)))) for _, fr, _ in zz if len(fr) > 1]
     h = max([FIT_DT_S] + [d for d in dts if np.isfinite(d)])
@@ -304,7 +304,7 @@ def _prepare_vessel(vessel, trials, cap: int = MAX_FIT_TRIALS) -> _VesselTrials:
     for trial_id, frame, det in zz:
         u0, src = _trial_speed(det, froude)
         try:
-            prepared.append(_prepare(trial_id, frame, det, h, u0 if src == "measured" else None, windage,
+            prepared.append(prepare_trial(trial_id, frame, det, h, u0 if src == "measured" else None, windage,
                                      u0 or nominal))
         except IdentificationError as exc:
             skipped.append(str(exc))
@@ -322,7 +322,7 @@ def _prepare_vessel(vessel, trials, cap: int = MAX_FIT_TRIALS) -> _VesselTrials:
         U, U_source = float(np.median([u for u, _ in speeds.values()])), "measured"
     else:
         U, U_source = nominal, "nominal"
-    fit_idx, eval_idx = _choose_fit_trials(prepared, cap)
-    return _VesselTrials(vid, h, [prepared[i] for i in fit_idx], [prepared[i] for i in eval_idx],
+    fit_idx, eval_idx = choose_fit_trials(prepared, cap)
+    return VesselTrials(vid, h, [prepared[i] for i in fit_idx], [prepared[i] for i in eval_idx],
                          len(prepared), skipped, L, U, U_source, lam, speeds, windage)
 

@@ -13,13 +13,13 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from seatrial.gaps.estimates import COMBINATIONS, Z95, estimates, identified
-from seatrial.gaps.metrics import _rms_all
+from seatrial.gaps.metrics import rms_all
 from seatrial.physics import effects as fx
 from seatrial.physics.gap_fit import Fit, Trial
 
 if TYPE_CHECKING:
-    from seatrial.gaps.prepare import _VesselTrials
-    from seatrial.gaps.search import _Step
+    from seatrial.gaps.prepare import VesselTrials
+    from seatrial.gaps.search import SearchStep
 
 
 _UNITS = {"K": "1/s", "T": "s"}
@@ -28,7 +28,7 @@ for _e in fx.EFFECTS.values():
         _UNITS[_p.name] = _p.unit
 
 
-def _param_json(fit: Fit, names: list[str] | None = None, trials: list[Trial] | None = None) -> dict:
+def param_json(fit: Fit, names: list[str] | None = None, trials: list[Trial] | None = None) -> dict:
     """``{name: {value, se, unit, ...}}`` of the fit's vessel-level parameters (``names``: a subset).
 
     With ``trials`` each entry is seatrial.gaps.estimates' (95 % interval ``lo``, ``hi`` from the
@@ -99,7 +99,7 @@ def _lin_entry(value: float, se: float, unit: str) -> dict:
     return e
 
 
-def _trial_params(fit: Fit, i: int, trial: Trial) -> dict:
+def trial_params(fit: Fit, i: int, trial: Trial) -> dict:
     nv = len(fit.names)
     out = {"r0_deg_s": _lin_entry(fit.x[nv + i], fit.se[nv + i], "deg/s"),
            "heading_offset_deg": _lin_entry(fit.lin[i][0], fit.lin_se[i][0], "deg")}
@@ -124,7 +124,7 @@ def _trial_params(fit: Fit, i: int, trial: Trial) -> dict:
 
 def _trial_context(tr: Trial) -> dict:
     """What the narrative says of a trial that is not a fitted parameter: its zigzag, first side,
-    the straight approach and the speed change (seatrial.gaps.prepare._approach), the wind."""
+    the straight approach and the speed change (seatrial.gaps.prepare.approach_summary), the wind."""
     out = {"rudder_deg": tr.amp_deg, "trigger_deg": tr.trigger_deg, "first_side": tr.first_side,
            "record_s": float(tr.t_raw[-1])}
     out.update({f"approach_{k}": v for k, v in tr.approach.items() if k != "wind"})
@@ -134,7 +134,7 @@ def _trial_context(tr: Trial) -> dict:
 
 
 
-def _rows_for(vessel_id, step, effect, fit, before, trials, gaps, gaps_before, d_bic, explanation,
+def rows_for(vessel_id, step, effect, fit, before, trials, gaps, gaps_before, d_bic, explanation,
               params_json, trial_extra=None):
     os_e = [g["overshoot_error_deg"] for g in gaps.values() if g["overshoot_error_deg"] is not None]
     pe = [g["period_error_s"] for g in gaps.values() if g["period_error_s"] is not None]
@@ -142,8 +142,8 @@ def _rows_for(vessel_id, step, effect, fit, before, trials, gaps, gaps_before, d
     model = "+".join(("base",) + fit.spec.effects)
     rows = [{
         "vessel_id": vessel_id, "trial_id": "", "step": step, "effect": effect, "model": model,
-        "parameters": json.dumps(params_json), "gap_before_deg": None if before is None else _rms_all(before),
-        "gap_after_deg": _rms_all(fit),
+        "parameters": json.dumps(params_json), "gap_before_deg": None if before is None else rms_all(before),
+        "gap_after_deg": rms_all(fit),
         "overshoot_error_deg": float(np.mean(os_e)) if os_e else None,
         "period_error_s": float(np.mean(pe)) if pe else None,
         "worst_half_cycle": f"{worst[0]} {worst[1]['worst']}" if worst[1]["worst"] else None,
@@ -153,7 +153,7 @@ def _rows_for(vessel_id, step, effect, fit, before, trials, gaps, gaps_before, d
         g = gaps[tr.trial_id]
         rows.append({
             "vessel_id": vessel_id, "trial_id": tr.trial_id, "step": step, "effect": effect, "model": model,
-            "parameters": json.dumps({**_trial_params(fit, i, tr),
+            "parameters": json.dumps({**trial_params(fit, i, tr),
                                       **({"trial": _trial_context(tr)} if trial_extra else {})}),
             "gap_before_deg": None if gaps_before is None else gaps_before[tr.trial_id]["rms_deg"],
             "gap_after_deg": g["rms_deg"], "overshoot_error_deg": g["overshoot_error_deg"],
@@ -163,22 +163,22 @@ def _rows_for(vessel_id, step, effect, fit, before, trials, gaps, gaps_before, d
     return rows
 
 
-def _on_frame(tr: Trial, model: np.ndarray) -> np.ndarray:
+def on_frame(tr: Trial, model: np.ndarray) -> np.ndarray:
     return np.interp(tr.t_frame, tr.t_raw, model)
 
 
 
-def _build_rows(vt: _VesselTrials, base: Fit, base_gaps: dict, steps: list[_Step], final: Fit,
+def build_rows(vt: VesselTrials, base: Fit, base_gaps: dict, steps: list[SearchStep], final: Fit,
                 held: list, cap: int, base_json: dict) -> list[dict]:
     """The ``model_gaps`` rows: the base model's (step 0), each step's, then one row per held trial
     at the last step (``cap``: the most trials fitted on, named in their explanation)."""
     vid = vt.vessel_id
-    rows = _rows_for(vid, 0, "base", base, None, vt.fitted, base_gaps, None, None,
+    rows = rows_for(vid, 0, "base", base, None, vt.fitted, base_gaps, None, None,
                      "first-order Nomoto model T r' + r = K delta, K and T shared by all trials",
                      base_json, trial_extra=True)
     prev_gaps = base_gaps
     for st in steps:
-        rows += _rows_for(vid, st.index, st.effect, st.fit, st.before, vt.fitted, st.gaps, prev_gaps,
+        rows += rows_for(vid, st.index, st.effect, st.fit, st.before, vt.fitted, st.gaps, prev_gaps,
                           st.d_bic, st.info.explanation, st.params_json)
         prev_gaps = st.gaps
     last = len(steps)
@@ -228,7 +228,7 @@ def _speed_facts(trials: list[Trial], froude: float) -> dict:
     return out
 
 
-def _vessel_context(vt: _VesselTrials, base: Fit, base_json: dict, held: list, sel_log: list) -> dict:
+def vessel_context(vt: VesselTrials, base: Fit, base_json: dict, held: list, sel_log: list) -> dict:
     """The numbers the narrative prints that are not a fitted parameter of a step: the counts, the
     zigzags, L and U (and their source), K' and T', the model-scale values, the records' length,
     the held trials' gaps, the measured speed, the speed-loss candidate at every step, the windage.

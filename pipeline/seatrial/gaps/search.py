@@ -1,10 +1,10 @@
 """The selection loop of the model-gap workflow (seatrial.gaps, docs/model_gaps.md "Method" 5, 6).
 
-From the base model (:func:`_fit_base`), each candidate of :mod:`seatrial.physics.effects` is fitted
+From the base model (:func:`fit_base`), each candidate of :mod:`seatrial.physics.effects` is fitted
 on top of the current model, scored on the step's whitened residuals and accepted by the dBIC rule
-with its signature seen (:func:`_select`); per accepted step its gaps and parameters
-(:func:`_search`); the trials not fitted on are evaluated with the base and the final model
-(:func:`_evaluate_held`).
+with its signature seen (:func:`forward_select`); per accepted step its gaps and parameters
+(:func:`search_steps`); the trials not fitted on are evaluated with the base and the final model
+(:func:`evaluate_held`).
 """
 
 from __future__ import annotations
@@ -14,9 +14,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from seatrial.gaps.metrics import _gaps, _trial_gap, concentration
-from seatrial.gaps.prepare import _VesselTrials
-from seatrial.gaps.rows import _param_json, _trial_params
+from seatrial.gaps.metrics import concentration, trial_gap, trial_gaps
+from seatrial.gaps.prepare import VesselTrials
+from seatrial.gaps.rows import param_json, trial_params
 from seatrial.physics import effects as fx
 from seatrial.physics.gap_fit import (
     MIN_RSS_REDUCTION,
@@ -99,7 +99,7 @@ class _Scored(_Tried):
     n_eff: float
 
 
-def _select(trials: list[Trial], scale: dict, base: Fit, h: float,
+def forward_select(trials: list[Trial], scale: dict, base: Fit, h: float,
             log: list | None = None) -> tuple[list[dict], Fit]:
     """Forward selection (module docstring). ``log`` (optional list) receives, per step,
     ``{candidate: (dBIC, whitened RSS reduction, fit)}`` of every candidate tried."""
@@ -317,7 +317,7 @@ def _refusal(pick: _Scored, ok: list[_Scored], trials: list[Trial]) -> str | Non
 
 
 @dataclass(frozen=True)
-class _Step:
+class SearchStep:
     """One accepted step of the selection, with what its rows and narrative need: the gaps
     after it (per trial), its parameters JSON and the per-trial parameters."""
 
@@ -335,7 +335,7 @@ class _Step:
     row: dict = field(default_factory=dict)  # its vessel-level model_gaps row (filled when the rows are built)
 
 
-def _fit_base(vt: _VesselTrials) -> tuple[dict, Fit]:
+def fit_base(vt: VesselTrials) -> tuple[dict, Fit]:
     """The scales of the search (K, T from :func:`base_start`, the 98th-percentile yaw rate
     r_max [deg/s], L/U [s]) and the base first-order Nomoto fit on the fitted trials."""
     K0, T0 = base_start(vt.fitted, vt.L, vt.U, vt.h)
@@ -349,21 +349,21 @@ def _fit_base(vt: _VesselTrials) -> tuple[dict, Fit]:
     return scale, base
 
 
-def _search(vt: _VesselTrials, scale: dict, base: Fit) -> tuple[list[_Step], Fit, list]:
-    """The selection loop (:func:`_select`) from the base model; per accepted step its gaps
+def search_steps(vt: VesselTrials, scale: dict, base: Fit) -> tuple[list[SearchStep], Fit, list]:
+    """The selection loop (:func:`forward_select`) from the base model; per accepted step its gaps
     and parameters. Returns the steps, the final fit and the log of every candidate tried."""
     sel_log: list = []
-    raw, final = _select(vt.fitted, scale, base, vt.h, sel_log)
+    raw, final = forward_select(vt.fitted, scale, base, vt.h, sel_log)
     steps = []
     for s, st in enumerate(raw, start=1):
         fit, name = st["fit"], st["effect"]
         info = fx.EFFECTS[name]
-        pj = _param_json(fit, [q.name for q in info.params] + ["K", "T"], vt.fitted)
-        per_trial = {tr.trial_id: _trial_params(fit, i, tr) for i, tr in enumerate(vt.fitted)}
+        pj = param_json(fit, [q.name for q in info.params] + ["K", "T"], vt.fitted)
+        per_trial = {tr.trial_id: trial_params(fit, i, tr) for i, tr in enumerate(vt.fitted)}
         keep = dict(info.trial_params) | ({"wind_offset_deg": 1} if name == "wind" else {})
         if info.scope == "trial" or name == "wind":
             pj["per_trial"] = {tid: {k: v for k, v in d.items() if k in keep} for tid, d in per_trial.items()}
-        gaps = _gaps(fit, vt.fitted)
+        gaps = trial_gaps(fit, vt.fitted)
         pj["concentration"] = concentration(vt.fitted, fit, gaps)
         pj["candidates"] = dict(st["candidates"])
         if st["refused"]:
@@ -372,18 +372,18 @@ def _search(vt: _VesselTrials, scale: dict, base: Fit) -> tuple[list[_Step], Fit
                 pj["refused_drift_order"] = st["drift_order"]
         if name == "heading_drift":
             pj["order"] = drift_order(fit, vt.fitted)
-        steps.append(_Step(s, name, info, fit, st["before"], st["d_bic"], st["candidates"],
+        steps.append(SearchStep(s, name, info, fit, st["before"], st["d_bic"], st["candidates"],
                            gaps, pj, per_trial, list(st["refused"])))
     return steps, final, sel_log
 
 
-def _evaluate_held(vt: _VesselTrials, scale: dict, base: Fit, final: Fit,
-                   steps: list[_Step]) -> list[tuple[Trial, dict, dict, np.ndarray, np.ndarray]]:
+def evaluate_held(vt: VesselTrials, scale: dict, base: Fit, final: Fit,
+                   steps: list[SearchStep]) -> list[tuple[Trial, dict, dict, np.ndarray, np.ndarray]]:
     """The trials not fitted on, evaluated with the base and the final model (their own r0
     and offset): per trial (trial, base gap, final gap, base model, final model)."""
     out = []
     for tr in vt.held:
         mb = evaluate(base, tr, vt.h, scale)
         mf = mb if not steps else evaluate(final, tr, vt.h, scale)
-        out.append((tr, _trial_gap(tr, mb), _trial_gap(tr, mf), mb, mf))
+        out.append((tr, trial_gap(tr, mb), trial_gap(tr, mf), mb, mf))
     return out

@@ -276,7 +276,7 @@ def fit_model(spec: Spec, trials: list[Trial], x0: dict, scale: dict, h: float, 
     polished on the common grid. With ``rss_ref`` (the current model's RSS) the
     polish is skipped when the coarse optimum, evaluated on the common grid,
     removes less than half the RSS floor: the candidate is still scored, on that
-    (conservative) RSS; :func:`seatrial.gaps._select` polishes it should it win.
+    (conservative) RSS; :func:`seatrial.gaps.search.forward_select` polishes it should it win.
 
     Parameters
     ----------

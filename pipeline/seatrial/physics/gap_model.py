@@ -51,7 +51,7 @@ class Trial:
     psi0: float
     hc_start: np.ndarray  # index into t_raw of each half-cycle start (rudder reversal)
     hc_side: np.ndarray  # +1 starboard / -1 port rudder in that half-cycle
-    approach: dict = field(default_factory=dict)  # straight run before the first execute (seatrial.gaps._approach)
+    approach: dict = field(default_factory=dict)  # straight run before the first execute (seatrial.gaps.prepare.approach_summary)
     # the wind's load shape q per cell [-] (seatrial.physics.wind.Windage.load; None: no wind logged):
     # the wind acts as the rudder offset G q, G the wind candidate's gain [deg]
     wind_load: np.ndarray | None = None
