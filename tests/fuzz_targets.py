@@ -18,7 +18,7 @@ import numpy as np
 from hypothesis import strategies as st
 
 from seatrial.common.errors import TrialDataError
-from seatrial.ingest import IngestResult, ingest_file, nmea
+from seatrial.ingest import IngestResult, ingest_file, nmea, nmea_common
 from seatrial.ingest.nmea import NmeaParse, general_parse, parse_nmea, parse_nmea_chunks
 from seatrial.ingest.source import split_at_line_ends
 from seatrial.physics.zigzag import LinearNomoto
@@ -76,7 +76,7 @@ def assert_same_paths(data: bytes) -> NmeaParse:
         raise AssertionError(f"the compiled NMEA parser did not load: {nmea.COMPILED_ERROR}")
     by_kernel = parse_nmea(data, compiled=True)
     assert_same_parse(by_kernel, ref)
-    if len(nmea._blocks(data)) == 1:  # (the kernel takes the whole text, NumPy blocks of BLOCK_BYTES)
+    if len(nmea_common.line_blocks(data)) == 1:  # (the kernel takes the whole text, NumPy blocks of BLOCK_BYTES)
         assert by_kernel.lines_general == by_numpy.lines_general
     # a streamed log: chunks cut after line ends (of about 40 and 4 KiB), parsed one by one (issue #26)
     chunks = split_at_line_ends(data, max(64, len(data) // 40))

@@ -16,8 +16,9 @@ import pytest
 from helpers import cargo_vessel, nmea_lines, zigzag
 
 from seatrial.common.errors import TrialDataError
-from seatrial.ingest import DEFAULT_MAX_LOG_BYTES, ingest_file, source
+from seatrial.ingest import ingest_file, source
 from seatrial.ingest.nmea import parse_nmea, parse_nmea_chunks
+from seatrial.ingest.source import DEFAULT_MAX_LOG_BYTES
 from seatrial.vessel import TrialMeta
 
 PEAK = """

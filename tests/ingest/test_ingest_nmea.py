@@ -14,7 +14,8 @@ from helpers import compare_with_pynmea2 as _compare_with_pynmea2
 
 from seatrial.common.columns import validate_frame
 from seatrial.ingest import ingest_file
-from seatrial.ingest.nmea import parse_decimal, parse_nmea
+from seatrial.ingest.nmea import parse_nmea
+from seatrial.ingest.nmea_decode import parse_decimal
 from seatrial.vessel import KNOT, TrialMeta
 
 

@@ -24,6 +24,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from seatrial.ingest.nmea import NmeaParse, general_parse, parse_nmea
+from seatrial.ingest.nmea_decode import POW10_F, parse_decimal
 from seatrial.physics.zigzag import LinearNomoto
 from seatrial.sim import simulate as sim
 from seatrial.sim.rawwriters import write_nmea_bare, write_nmea_iso, write_nmea_tag
@@ -154,7 +155,6 @@ def test_iso_and_bare_lines_same_by_both_paths():
 def test_blocks_of_any_size_same_by_both_paths(monkeypatch, block, eol):
     """The file is parsed in blocks that end after a CR or LF (a CRLF may be cut in two, a
     line longer than a block keeps it whole): the same result for every block size."""
-    import seatrial.ingest.nmea as nmea
     import seatrial.ingest.nmea_common as nmea_common  # the NumPy path's blocks live there
 
     tr = zigzag(duration_s=60.0, rate_hz=2.0, seed=8)
@@ -165,7 +165,7 @@ def test_blocks_of_any_size_same_by_both_paths(monkeypatch, block, eol):
     data = (eol.join(lines) + eol).encode()
     ref = general_parse(data)
     monkeypatch.setattr(nmea_common, "BLOCK_BYTES", block)
-    assert len(nmea._blocks(data)) > 3
+    assert len(nmea_common.line_blocks(data)) > 3
     for compiled in (False, True):
         assert_same_parse(parse_nmea(data, compiled=compiled), ref)
         assert_same_parse(parse_nmea(data[:-7], compiled=compiled), general_parse(data[:-7]))  # a cut last line
@@ -179,13 +179,13 @@ def test_compiled_kernel_loads_and_is_the_default(rec, tmp_path):
     assert nmea.COMPILED, nmea.COMPILED_ERROR
     data = write_nmea_tag(tmp_path / "x.nmea", rec).read_bytes()
     buf = np.frombuffer(data + bytes(32), dtype=np.uint8)
-    out = nmea._fast.common_scan(buf, len(data), nmea._POW10_F, nmea._KERNEL_CODES, nmea._KERNEL_NUM_J,
+    out = nmea._fast.common_scan(buf, len(data), POW10_F, nmea._KERNEL_CODES, nmea._KERNEL_NUM_J,
                                  nmea._KERNEL_LET_J)
     nl, chk, odd = out[0], out[1], out[8]
     assert nl == len(data.splitlines()) and odd.size == 0 and chk[:nl].all()
     # arrays too short for the text: the kernel stops (never writes past them) and says so
     small = nmea._fast.workspace(nl - 1, nmea._NUM_SLOTS, nmea._LET_SLOTS)
-    assert nmea._fast.scan_into(buf, len(data), nmea._POW10_F, nmea._KERNEL_CODES, nmea._KERNEL_NUM_J,
+    assert nmea._fast.scan_into(buf, len(data), POW10_F, nmea._KERNEL_CODES, nmea._KERNEL_NUM_J,
                                 nmea._KERNEL_LET_J, *small)[0] == -1
     # the line count of any mix of line ends: a workspace of exactly that many lines suffices
     mixed = b"$A*00\r\n\r$B*00\r\r\n\n$C*00\n\r$D*00\r"
@@ -193,7 +193,7 @@ def test_compiled_kernel_loads_and_is_the_default(rec, tmp_path):
     mbuf = np.frombuffer(mixed, dtype=np.uint8)
     assert nmea._fast.line_capacity(mbuf, len(mixed)) == count
     ws = nmea._fast.workspace(count, nmea._NUM_SLOTS, nmea._LET_SLOTS)
-    got = nmea._fast.scan_into(mbuf, len(mixed), nmea._POW10_F, nmea._KERNEL_CODES, nmea._KERNEL_NUM_J,
+    got = nmea._fast.scan_into(mbuf, len(mixed), POW10_F, nmea._KERNEL_CODES, nmea._KERNEL_NUM_J,
                                nmea._KERNEL_LET_J, *ws)
     assert got[0] == len(mixed.splitlines()) - mixed.splitlines().count(b"") == 4
 
@@ -231,12 +231,12 @@ _NUMBER_TEXT = st.one_of(
 def test_kernel_decimal_equals_python_float(text):
     """The kernel's number decoder against Python's float(): the same value bit for bit on every
     text of the NMEA syntax (sign, 1-15 digits, at most one dot), NaN on every other text, and
-    the same as nmea.parse_decimal (the NumPy decoder)."""
+    the same as nmea_decode.parse_decimal (the NumPy decoder)."""
     import seatrial.ingest.nmea as nmea
 
     raw = text.encode()
     buf = np.frombuffer(b"," + raw + b"," + bytes(32), dtype=np.uint8)
-    got = nmea._fast._decimal(buf, 1, 1 + len(raw), nmea._POW10_F)
+    got = nmea._fast._decimal(buf, 1, 1 + len(raw), POW10_F)
     body = text[1:] if text[:1] in "+-" else text
     syntax = (body != "" and set(body) <= set("0123456789.") and body.count(".") <= 1
               and 1 <= sum(ch.isdigit() for ch in body) <= 15)
@@ -245,7 +245,7 @@ def test_kernel_decimal_equals_python_float(text):
         assert got == want and np.signbit(got) == np.signbit(want), (text, got, want)
     else:
         assert np.isnan(got), (text, got)
-    ref = nmea.parse_decimal(buf, np.array([1]), np.array([1 + len(raw)]))[0]
+    ref = parse_decimal(buf, np.array([1]), np.array([1 + len(raw)]))[0]
     assert got == ref or (np.isnan(got) and np.isnan(ref)), (text, got, ref)
 
 

@@ -21,8 +21,8 @@ import pytest
 from helpers import cargo_vessel, compare_with_pynmea2, sentence
 
 from seatrial.common.errors import TrialDataError
+from seatrial.common.resources import FORMATS_DIR
 from seatrial.ingest import ingest_file
-from seatrial.ingest.formats import FORMATS_DIR
 from seatrial.ingest.nmea import parse_nmea
 from seatrial.physics.zigzag import LinearNomoto
 from seatrial.sim import simulate as sim

@@ -8,8 +8,9 @@ from helpers import EPOCH_2026, bridgelog_eu, canonical_csv, cargo_vessel, zigza
 
 from seatrial.common.columns import validate_frame
 from seatrial.common.errors import TrialDataError
+from seatrial.common.resources import FORMATS_DIR
 from seatrial.ingest import ingest_file
-from seatrial.ingest.formats import FORMATS_DIR, load_format
+from seatrial.ingest.formats import load_format
 from seatrial.vessel import KNOT, TrialMeta
 
 

@@ -24,16 +24,17 @@ import numpy as np
 import pandas as pd
 
 from seatrial.common.errors import TrialDataError
-from seatrial.common.names import CSV_SUFFIXES, NMEA_SUFFIXES  # re-exported; defined there for the driver's scan
+from seatrial.common.names import CSV_SUFFIXES, NMEA_SUFFIXES
 from seatrial.ingest import wind
 from seatrial.ingest.formats import load_format
 from seatrial.ingest.nmea import NmeaParse, parse_nmea_chunks
 from seatrial.ingest.normalize import RawSignals, normalize
 from seatrial.ingest.source import DEFAULT_MAX_LOG_BYTES, LogSource
 from seatrial.ingest.tabular import TabularRead, read_canonical_csv, read_with_format
-from seatrial.vessel import KNOT, TrialMeta, Vessel
+from seatrial.physics.units import KNOT
+from seatrial.vessel import TrialMeta, Vessel
 
-__all__ = ["IngestResult", "ingest_file", "NMEA_SUFFIXES", "CSV_SUFFIXES", "DEFAULT_MAX_LOG_BYTES"]
+__all__ = ["MAX_BAD_FRACTION", "IngestResult", "ingest_file"]
 
 MAX_BAD_FRACTION = 0.5  # more bad lines than this: too_few_valid_lines
 

@@ -10,7 +10,7 @@ be imported) exactly: the same lines are left to the general path ("odd": not
 exactly one ``$``/``!``, or a TAG block other than ``\\c:<number>*hh\\`` right before
 the ``$``), the same checksum verdicts, the same numbers (:func:`_decimal` equals
 ``float(text)`` bit for bit, like ``nmea.parse_decimal``). ISO prefixes are only
-located here (their bounds after the blanks are trimmed); ``nmea._iso_seconds``
+located here (their bounds after the blanks are trimmed); ``nmea_decode.iso_seconds``
 decodes them.
 
 Compiled with ``cache=True``: the machine code is written next to this file
@@ -95,7 +95,7 @@ def common_scan(buf, n, pow10, codes, num_j, let_j):
 
     ``codes[k]``: the 3-letter code of sentence type k (``nmea._CODES`` in SENTENCES order);
     ``num_j[k, slot]`` / ``let_j[k, slot]``: the field (1-based after the address) read into
-    that row of ``num`` / ``let`` (0: none; one row per column of nmea._Lines). Returns (nlines,
+    that row of ``num`` / ``let`` (0: none; one row per column of nmea_lines.Lines). Returns (nlines,
     checksum_ok, tcode, tag_row, iso_row, line_time, num, let, odd, odd_start, odd_end, iso,
     iso_start, iso_end): arrays of the non-empty lines (only the first nlines entries are used),
     the lines left to the general path ("odd", index among the non-empty lines, start, end) and

@@ -45,7 +45,7 @@ import pandas as pd
 from seatrial.common.errors import TrialDataError
 
 # the format search path lives in common.resources (the driver's scan needs it without ingest)
-from seatrial.common.resources import ARCHIVE_FORMATS, FORMATS_DIR, find_format, format_folders  # noqa: F401
+from seatrial.common.resources import find_format, format_folders
 from seatrial.physics.units import KNOT
 
 # unit name -> (quantity, factor to the canonical unit)

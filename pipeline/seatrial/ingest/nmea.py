@@ -5,20 +5,20 @@ This module holds the sentence tables (``SENTENCES``, ``_FIELDS``), the entry po
 and what every path ends in (:func:`_finish`: the per-sentence arrays and their times). The
 paths live beside it, one module each: ``nmea_compiled`` (the numba kernel), ``nmea_common``
 (the NumPy common path, blocks), ``nmea_general`` (every line shape); ``nmea_lines`` has what
-they return (``_Lines``, the compact ``_Compact`` of the used lines) and ``nmea_decode`` the
+they return (``Lines``, the compact ``CompactLines`` of the used lines) and ``nmea_decode`` the
 byte-level decoders. A streamed log is parsed chunk by chunk (line ends never split): each
 chunk's lines are reduced to the used ones (about 70 bytes each) before the next is read, so
 memory follows the used lines, not the text; the result equals :func:`parse_nmea` of the whole
 text (tests/ingest/test_ingest_nmea_paths.py, the fuzz targets).
 
 Line bounds come from the CR and LF positions (any mix of CRLF, CR and LF gives
-the lines of the LF file). Two paths give the same per-line arrays (:class:`_Lines`):
+the lines of the LF file). Two paths give the same per-line arrays (:class:`Lines`):
 
 * the common path for lines with one ``$`` (or ``!``)
   and either no TAG block or the block ``\\c:<time>*hh\\`` right before the
   ``$`` (the fleet simulator's TAG, ISO and bare formats, and most loggers).
   By default the numba kernel :func:`._nmea_fast.common_scan` on the whole text
-  (:func:`_common_lines_compiled`): line by line, one pass finds the line end,
+  (:func:`common_lines_compiled`): line by line, one pass finds the line end,
   the ``$`` and the commas, XORs both checksums as it goes, decodes the TAG time
   with the same reads and writes the type and the used fields into a per-thread
   workspace (:func:`_workspace`); compiled at the import of this module. Without
@@ -29,7 +29,7 @@ the lines of the LF file). Two paths give the same per-line arrays (:class:`_Lin
   ``*`` and the TAG delimiters are at fixed offsets from them, so nothing is
   searched per line; both checksums of every line come from one
   ``np.bitwise_xor.reduceat``; identical consecutive TAG stamps are decoded once;
-* the general path (:func:`_general_lines`, the parser before issue #14) for the
+* the general path (:func:`general_lines`, the parser before issue #14) for the
   other lines, on a buffer of those lines alone: the ``$``/``!``, ``*``, ``,``
   and ``\\`` of every line found with ``np.searchsorted``; checksums as XORs
   of a running XOR over 64-bit words.
@@ -70,16 +70,16 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from seatrial.ingest import wind
-from seatrial.ingest.nmea_common import BLOCK_BYTES, _block_lines, _blocks  # noqa: F401  (re-exported)
+from seatrial.ingest.nmea_common import block_lines, line_blocks
 from seatrial.ingest.nmea_decode import (  # noqa: F401  (parse_decimal re-exported)
-    _POW10_F,
-    _days_from_civil,
-    _ddmm_to_deg,
-    _hms_to_s,
+    POW10_F,
+    days_from_civil,
+    ddmm_to_deg,
+    hms_to_s,
     parse_decimal,
 )
-from seatrial.ingest.nmea_general import _general_lines, _with_general
-from seatrial.ingest.nmea_lines import SentenceTable, _Compact, _Lines
+from seatrial.ingest.nmea_general import general_lines, with_general
+from seatrial.ingest.nmea_lines import CompactLines, Lines, SentenceTable
 from seatrial.physics.units import KM_PER_NMI
 
 
@@ -101,7 +101,7 @@ _FIELDS = {"HDT": ((1,), ()), "THS": ((1,), (2,)), "ROT": ((1,), (2,)), "RSA": (
 
 
 _TYPE_INDEX = {s: k for k, s in enumerate(SENTENCES)}
-# the column of each field in the per-line arrays of _Lines (numbers and letters apart)
+# the column of each field in the per-line arrays of Lines (numbers and letters apart)
 _NUM_SLOT = {(s, j): k for s, (nums, _) in _FIELDS.items() for k, j in enumerate(nums)}
 _LET_SLOT = {(s, j): k for s, (_, lets) in _FIELDS.items() for k, j in enumerate(lets)}
 _NUM_SLOTS = max(len(nums) for nums, _ in _FIELDS.values())
@@ -153,7 +153,7 @@ def parse_nmea(data: bytes, compiled: bool | None = None) -> NmeaParse:
 
     Lines of the common shapes (``nmea_common._common_lines``) take the direct path;
     the other lines (a TAG block with more than ``c:``, an ``!`` sentence, a stray
-    ``$`` or ``*``, a tab, a cut line) are parsed by ``nmea_general._general_lines`` on a
+    ``$`` or ``*``, a tab, a cut line) are parsed by ``nmea_general.general_lines`` on a
     buffer of those lines alone. Both give the same per-line arrays (tests/ingest/test_ingest_nmea.py
     checks the two on every test input).
 
@@ -169,11 +169,11 @@ def parse_nmea(data: bytes, compiled: bool | None = None) -> NmeaParse:
 def parse_nmea_chunks(chunks: Iterable[bytes], compiled: bool | None = None) -> NmeaParse:
     """:func:`parse_nmea` of the concatenation of ``chunks``, each cut right after a line end
     (CR or LF, a CRLF never split), parsed one by one: a chunk's per-line arrays are reduced
-    to its used lines (``_Lines.compact``) before the next chunk is parsed, so the memory held
+    to its used lines (``Lines.compact``) before the next chunk is parsed, so the memory held
     is about 70 bytes per used line, whatever the length of the text. The same result as
     :func:`parse_nmea` of the whole text (the lines are independent of each other)."""
     compiled = _use_compiled(compiled)
-    parts: list[_Compact] = []
+    parts: list[CompactLines] = []
     first = 0
     general = 0
     for chunk in chunks:
@@ -183,7 +183,7 @@ def parse_nmea_chunks(chunks: Iterable[bytes], compiled: bool | None = None) -> 
         general += lines.lines_general
     if not parts:
         return parse_nmea(b"", compiled)
-    res = _finish(_Compact.concat(parts))
+    res = _finish(CompactLines.concat(parts))
     res.lines_general = general
     return res
 
@@ -196,35 +196,35 @@ def _use_compiled(compiled: bool | None) -> bool:
     return compiled
 
 
-def _lines_of(data: bytes, compiled: bool) -> _Lines:
+def _lines_of(data: bytes, compiled: bool) -> Lines:
     """The per-line arrays of ``data`` by the compiled or the NumPy common path (with the
     general path for the other lines); the general path for all of them when more than half
     are of other shapes (or there is no line)."""
     if compiled:
-        fast = _common_lines_compiled(data, _TABLE)
+        fast = common_lines_compiled(data, _TABLE)
         if fast is not None:
-            lines = _with_general(data, *fast, _TABLE)
+            lines = with_general(data, *fast, _TABLE)
             if lines is not None:
                 return lines
         # more than half of the lines of other shapes (or no line): the NumPy blocks
-    blocks = [_block_lines(data[a:b], _TABLE) for a, b in _blocks(data)]
+    blocks = [block_lines(data[a:b], _TABLE) for a, b in line_blocks(data)]
     if not blocks:
-        lines = _general_lines(data, _TABLE)
+        lines = general_lines(data, _TABLE)
         lines.lines_general = lines.nlines
         return lines
-    return blocks[0] if len(blocks) == 1 else _Lines.concat(blocks)
+    return blocks[0] if len(blocks) == 1 else Lines.concat(blocks)
 
 
 def general_parse(data: bytes) -> NmeaParse:
     """:func:`parse_nmea` by the general path alone (every line searched; the reference the
     common path is tested against)."""
-    lines = _general_lines(data, _TABLE)
+    lines = general_lines(data, _TABLE)
     res = _finish(lines.compact())
     res.lines_general = lines.nlines
     return res
 
 
-def _finish(lines: _Compact) -> NmeaParse:
+def _finish(lines: CompactLines) -> NmeaParse:
     """The :class:`NmeaParse` of the used lines of a text (every path ends here)."""
     nlines = lines.nlines
     truncated_last = bool(lines.unterminated_last and nlines and lines.last_bad)
@@ -316,19 +316,19 @@ def _decode_rsa(num: _Field, letter: _Field) -> dict[str, np.ndarray]:
 def _decode_rmc(num: _Field, letter: _Field) -> dict[str, np.ndarray]:
     """RMC: the fix time from its date and time of day, and (status A) position, SOG and COG."""
     valid = letter(2) == ord("A")
-    tod = _hms_to_s(num(1))
+    tod = hms_to_s(num(1))
     date = num(9)
     dd = np.floor(date / 10000.0)
     mo = np.floor(date / 100.0) % 100
     yy = date % 100
     year = np.where(yy < 80, 2000 + yy, 1900 + yy)
     date_ok = np.isfinite(date) & (dd >= 1) & (dd <= 31) & (mo >= 1) & (mo <= 12)
-    days = _days_from_civil(np.where(date_ok, year, 1970).astype(np.int64),
+    days = days_from_civil(np.where(date_ok, year, 1970).astype(np.int64),
                             np.where(date_ok, mo, 1).astype(np.int64),
                             np.where(date_ok, dd, 1).astype(np.int64))
     return {"fix_s": np.where(date_ok, days * 86400.0 + tod, np.nan),
-            "lat_deg": np.where(valid, _ddmm_to_deg(num(3), letter(4), ord("S")), np.nan),
-            "lon_deg": np.where(valid, _ddmm_to_deg(num(5), letter(6), ord("W")), np.nan),
+            "lat_deg": np.where(valid, ddmm_to_deg(num(3), letter(4), ord("S")), np.nan),
+            "lon_deg": np.where(valid, ddmm_to_deg(num(5), letter(6), ord("W")), np.nan),
             "sog_kn": np.where(valid, num(7), np.nan),
             "cog_deg": np.where(valid, num(8), np.nan)}
 
@@ -337,8 +337,8 @@ def _decode_gga(num: _Field, letter: _Field) -> dict[str, np.ndarray]:
     """GGA: the position where the fix quality is above 0."""
     quality = num(6)
     valid = np.isfinite(quality) & (quality > 0)
-    return {"lat_deg": np.where(valid, _ddmm_to_deg(num(2), letter(3), ord("S")), np.nan),
-            "lon_deg": np.where(valid, _ddmm_to_deg(num(4), letter(5), ord("W")), np.nan)}
+    return {"lat_deg": np.where(valid, ddmm_to_deg(num(2), letter(3), ord("S")), np.nan),
+            "lon_deg": np.where(valid, ddmm_to_deg(num(4), letter(5), ord("W")), np.nan)}
 
 
 def _decode_htd(num: _Field, letter: _Field) -> dict[str, np.ndarray]:
@@ -351,10 +351,10 @@ def _decode_htd(num: _Field, letter: _Field) -> dict[str, np.ndarray]:
 
 def _decode_zda(num: _Field) -> dict[str, np.ndarray]:
     """ZDA: the fix time from its time of day and its day, month and year."""
-    tod = _hms_to_s(num(1))
+    tod = hms_to_s(num(1))
     dd, mo, yyyy = num(2), num(3), num(4)
     date_ok = np.isfinite(dd) & np.isfinite(mo) & np.isfinite(yyyy) & (mo >= 1) & (mo <= 12)
-    days = _days_from_civil(np.where(date_ok, yyyy, 1970).astype(np.int64),
+    days = days_from_civil(np.where(date_ok, yyyy, 1970).astype(np.int64),
                             np.where(date_ok, mo, 1).astype(np.int64),
                             np.where(date_ok, dd, 1).astype(np.int64))
     return {"fix_s": np.where(date_ok, days * 86400.0 + tod, np.nan)}
@@ -372,7 +372,7 @@ def _remember_empty(sentences: dict[str, dict[str, np.ndarray]]) -> None:
 _EMPTY_FIELDS: dict[str, dict[str, np.ndarray]] = {}
 
 
-def _assign_times(res: NmeaParse, lines: _Compact, type_rows: dict[str, np.ndarray], stamp_kind: str) -> None:
+def _assign_times(res: NmeaParse, lines: CompactLines, type_rows: dict[str, np.ndarray], stamp_kind: str) -> None:
     """Fill ``time_s`` of every sentence from TAG/ISO stamps, else from RMC/ZDA fixes. Only
     used lines stamp (a stamp of a line of another type times nothing), so the used lines in
     line order are all it needs."""
@@ -394,7 +394,7 @@ def _assign_times(res: NmeaParse, lines: _Compact, type_rows: dict[str, np.ndarr
             d["time_s"] = times[type_rows[name]]
 
 
-def _fix_times(res: NmeaParse, lines: _Compact, type_rows: dict[str, np.ndarray]) -> np.ndarray | None:
+def _fix_times(res: NmeaParse, lines: CompactLines, type_rows: dict[str, np.ndarray]) -> np.ndarray | None:
     """Times of the used lines (``lines``, in line order) of a bare log from its RMC/ZDA fixes
     (None when fewer than 2 fixes).
 
@@ -489,10 +489,10 @@ if os.environ.get("SEATRIAL_NMEA_NUMPY", "") not in ("", "0"):
 else:
     try:
         from seatrial.ingest import _nmea_fast as _fast
-        from seatrial.ingest.nmea_compiled import _common_lines_compiled
+        from seatrial.ingest.nmea_compiled import common_lines_compiled
 
-        _fast.warm_up(_POW10_F, _KERNEL_CODES, _KERNEL_NUM_J, _KERNEL_LET_J)
-        _common_lines_compiled(_fast.WARM_UP_TEXT, _TABLE)  # the first calls from Python (13 ms) here too
+        _fast.warm_up(POW10_F, _KERNEL_CODES, _KERNEL_NUM_J, _KERNEL_LET_J)
+        common_lines_compiled(_fast.WARM_UP_TEXT, _TABLE)  # the first calls from Python (13 ms) here too
     except Exception as exc:  # no numba, or it cannot compile here: the NumPy path
         COMPILED_ERROR = f"{type(exc).__name__}: {exc}"
 COMPILED = COMPILED_ERROR is None

@@ -9,15 +9,15 @@ from __future__ import annotations
 import numpy as np
 
 from seatrial.ingest.nmea_decode import (
-    _LOW,
-    _hex2,
-    _iso_seconds,
-    _parse_decimal_matrix,
-    _words_at,
+    LOW_BYTES,
+    hex2,
+    iso_seconds,
     parse_decimal,
+    parse_decimal_matrix,
+    words_at,
 )
-from seatrial.ingest.nmea_general import _general_lines, _with_general
-from seatrial.ingest.nmea_lines import SentenceTable, _Lines
+from seatrial.ingest.nmea_general import general_lines, with_general
+from seatrial.ingest.nmea_lines import Lines, SentenceTable
 
 _DOLLAR, _BANG, _STAR, _COMMA, _BSLASH, _NL, _CR = 36, 33, 42, 44, 92, 10, 13
 
@@ -25,7 +25,7 @@ _DOLLAR, _BANG, _STAR, _COMMA, _BSLASH, _NL, _CR = 36, 33, 42, 44, 92, 10, 13
 BLOCK_BYTES = 1 << 18  # about 6000 lines: the temporaries of a block stay in the CPU cache
 
 
-def _blocks(data: bytes) -> list[tuple[int, int]]:
+def line_blocks(data: bytes) -> list[tuple[int, int]]:
     """Bounds of blocks of about BLOCK_BYTES that end right after a CR or LF (lines are
     independent of each other, so the blocks are parsed one by one)."""
     out, a, n = [], 0, len(data)
@@ -43,25 +43,25 @@ def _blocks(data: bytes) -> list[tuple[int, int]]:
     return out
 
 
-def _block_lines(data: bytes, tb: SentenceTable) -> _Lines:
+def block_lines(data: bytes, tb: SentenceTable) -> Lines:
     """The per-line arrays of a block: its common lines by :func:`_common_lines`, the others
-    by :func:`_general_lines` on a buffer of those lines alone."""
+    by :func:`general_lines` on a buffer of those lines alone."""
     fast = _common_lines(data, tb)
     if fast is None:
-        lines = _general_lines(data, tb)
+        lines = general_lines(data, tb)
         lines.lines_general = lines.nlines
         return lines
     common, odd, starts, ends = fast
-    merged = _with_general(data, common, odd, starts[odd], ends[odd], tb)
+    merged = with_general(data, common, odd, starts[odd], ends[odd], tb)
     if merged is None:  # mostly other shapes: the general path on the whole block
-        merged = _general_lines(data, tb)
+        merged = general_lines(data, tb)
         merged.lines_general = merged.nlines
     return merged
 
 
 
 
-def _common_lines(data: bytes, tb: SentenceTable) -> tuple[_Lines, np.ndarray, np.ndarray, np.ndarray] | None:
+def _common_lines(data: bytes, tb: SentenceTable) -> tuple[Lines, np.ndarray, np.ndarray, np.ndarray] | None:
     """The per-line arrays of the lines of the common shapes, and the indices of the others.
 
     A line of a common shape has one ``$`` (or ``!``) and, when it starts with a TAG
@@ -71,7 +71,7 @@ def _common_lines(data: bytes, tb: SentenceTable) -> tuple[_Lines, np.ndarray, n
     at known offsets, so no search is needed: the line ends (CR, LF), the ``$`` and the
     commas are each found by one pass over the file. Every other line (no or two ``$``,
     a TAG block with more fields, a TAG time that is no number) is left to
-    :func:`_general_lines`. Returns (lines, odd line indices, line starts, line ends),
+    :func:`general_lines`. Returns (lines, odd line indices, line starts, line ends),
     or None when no line is of a common shape.
     """
     n = len(data)
@@ -123,15 +123,15 @@ def _common_lines(data: bytes, tb: SentenceTable) -> tuple[_Lines, np.ndarray, n
     rows, sidx, s, e, star, tagged = rows[keep_k], sidx[keep_k], s[keep_k], e[keep_k], star[keep_k], tagged[keep_k]
     tk = np.flatnonzero(tagged)
     sum_s, sum_t = _segment_xor(buf, n, sidx + 1, star, s[tk] + 1, sidx[tk] - 4, tk)
-    chk = (star > sidx) & (buf[star] == _STAR) & (sum_s == _hex2(buf, star + 1))
-    chk[tk] &= sum_t == _hex2(buf, sidx[tk] - 3)
-    sw = _words_at(buf, sidx)  # "$" t t s s s "," ...: the 3 type letters are bytes 3..5
+    chk = (star > sidx) & (buf[star] == _STAR) & (sum_s == hex2(buf, star + 1))
+    chk[tk] &= sum_t == hex2(buf, sidx[tk] - 3)
+    sw = words_at(buf, sidx)  # "$" t t s s s "," ...: the 3 type letters are bytes 3..5
     addr = (((sw >> np.uint64(48)) & np.uint64(0xFF)) == _COMMA) | (star == sidx + 6)
     valid = chk & addr
     code = (((sw >> np.uint64(24)) & np.uint64(0xFF)) << np.uint64(16)
             | ((sw >> np.uint64(32)) & np.uint64(0xFF)) << np.uint64(8)
             | ((sw >> np.uint64(40)) & np.uint64(0xFF))).astype(np.int64)
-    out = _Lines.empty(nlines, data[-1] not in (_NL, _CR), tb)
+    out = Lines.empty(nlines, data[-1] not in (_NL, _CR), tb)
     out.checksum_ok[rows] = chk
     # time stamps: TAG (decoded above), ISO before the "$"
     tv = valid[tk]
@@ -144,7 +144,7 @@ def _common_lines(data: bytes, tb: SentenceTable) -> tuple[_Lines, np.ndarray, n
         for _ in range(4):  # the blanks between the stamp and the sentence
             blank = (buf[b - 1] == 32) | (buf[b - 1] == 9)
             b = b - (blank & (b > a))
-        out.line_time[rows[iso]] = _iso_seconds(buf, a, b)
+        out.line_time[rows[iso]] = iso_seconds(buf, a, b)
         out.iso_row[rows[iso]] = True
     # the used fields of the used sentence types: all numbers in one decode
     cpos = np.concatenate((cpos, [n + 1] * 12))  # past the last comma: beyond every "*"
@@ -212,17 +212,17 @@ def _tag_times(buf: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     if a.size == 0:
         return np.full(0, np.nan)
     length = b - a
-    lo = _words_at(buf, a)  # the first 8 and the next 8 characters, masked to the text
-    hi = _words_at(buf, a + 8)
-    lo &= _LOW[np.clip(length, 0, 8)]
-    hi &= _LOW[np.clip(length - 8, 0, 8)]
+    lo = words_at(buf, a)  # the first 8 and the next 8 characters, masked to the text
+    hi = words_at(buf, a + 8)
+    lo &= LOW_BYTES[np.clip(length, 0, 8)]
+    hi &= LOW_BYTES[np.clip(length - 8, 0, 8)]
     same = np.zeros(a.size, dtype=bool)
     same[1:] = (lo[1:] == lo[:-1]) & (hi[1:] == hi[:-1]) & (length[1:] == length[:-1]) & (length[1:] <= 16)
     new = np.flatnonzero(~same)
     a, b = a[new], b[new]
     # both decoders are exact; the byte matrix is the faster one for integers (unix ms)
     if (length[new] <= 15).all() and not (buf[np.maximum(b - 4, 0)] == ord(".")).any():
-        val = _parse_decimal_matrix(buf, a, b)
+        val = parse_decimal_matrix(buf, a, b)
     else:
         val = parse_decimal(buf, a, b)
     val = np.where(val > 1e11, val / 1000.0, val)

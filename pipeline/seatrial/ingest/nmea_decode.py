@@ -17,7 +17,7 @@ for _i, _c in enumerate(b"abcdef"):
     _HEX[_c] = 10 + _i
 
 
-def _next_pos(pos: np.ndarray, at: np.ndarray) -> np.ndarray:
+def next_pos(pos: np.ndarray, at: np.ndarray) -> np.ndarray:
     """Position of the first element of sorted ``pos`` that is >= ``at`` (or a huge value)."""
     k = np.searchsorted(pos, at, side="left")
     out = np.full(at.shape, np.iinfo(np.int64).max, dtype=np.int64)
@@ -26,7 +26,7 @@ def _next_pos(pos: np.ndarray, at: np.ndarray) -> np.ndarray:
     return out
 
 
-def _prev_pos(pos: np.ndarray, before: np.ndarray) -> np.ndarray:
+def prev_pos(pos: np.ndarray, before: np.ndarray) -> np.ndarray:
     """Position of the last element of sorted ``pos`` that is < ``before`` (or -1)."""
     k = np.searchsorted(pos, before, side="left") - 1
     out = np.full(before.shape, -1, dtype=np.int64)
@@ -35,15 +35,15 @@ def _prev_pos(pos: np.ndarray, before: np.ndarray) -> np.ndarray:
     return out
 
 
-def _byte_at(buf: np.ndarray, idx: np.ndarray) -> np.ndarray:
+def byte_at(buf: np.ndarray, idx: np.ndarray) -> np.ndarray:
     """``buf[idx]`` with indices clipped to the buffer (the parser's buffer ends in zero padding)."""
     return np.take(buf, idx, mode="clip")
 
 
-def _hex2(buf: np.ndarray, at: np.ndarray) -> np.ndarray:
+def hex2(buf: np.ndarray, at: np.ndarray) -> np.ndarray:
     """Value of the two hex digits at ``at``, ``at+1`` (-1 when not hex)."""
-    hi = _HEX[_byte_at(buf, at)]
-    lo = _HEX[_byte_at(buf, at + 1)]
+    hi = _HEX[byte_at(buf, at)]
+    lo = _HEX[byte_at(buf, at + 1)]
     return np.where((hi >= 0) & (lo >= 0), hi * 16 + lo, -1)
 
 
@@ -67,8 +67,8 @@ def _bytes8(x: int) -> np.uint64:
     return _u64(x * 0x0101010101010101)
 
 
-_LOW = np.array([(1 << (8 * c)) - 1 for c in range(9)], dtype=np.uint64)  # the c lowest bytes
-_POW10_F = 10.0 ** np.arange(25)
+LOW_BYTES = np.array([(1 << (8 * c)) - 1 for c in range(9)], dtype=np.uint64)  # the c lowest bytes
+POW10_F = 10.0 ** np.arange(25)
 _CHUNK = 8192  # rows per block of the word decoder
 _B7F, _B80, _B30, _B76 = _bytes8(0x7F), _bytes8(0x80), _bytes8(0x30), _bytes8(0x76)
 _B1E, _B1D, _B1B = _bytes8(0x1E), _bytes8(0x1D), _bytes8(0x1B)  # '.', '-', '+' after ^ '0'
@@ -77,7 +77,7 @@ _SWAR = ((_bytes8(0x0F), np.uint64(2561), np.uint64(8)),
          (_u64(0x0000FFFF0000FFFF), np.uint64(42949672960001), np.uint64(32)))
 
 
-def _words_at(buf: np.ndarray, pos: np.ndarray) -> np.ndarray:
+def words_at(buf: np.ndarray, pos: np.ndarray) -> np.ndarray:
     """Little-endian uint64 words of ``buf[pos : pos + 8]`` (one unaligned 8-byte read per position)."""
     view = np.ndarray((buf.size - 7,), dtype="<u8", buffer=buf, strides=(1,))
     return view[pos]
@@ -141,7 +141,7 @@ def parse_decimal(buf: np.ndarray, a: np.ndarray, b: np.ndarray, max_width: int 
     digits left of the dot move one byte up (the dot's column taken out) and
     :func:`_eight_digits` gives the integer mantissa, divided by a power of ten
     (exact below 2**53, so correctly rounded as ``float(text)``). Longer numbers
-    take :func:`_parse_decimal_matrix`.
+    take :func:`parse_decimal_matrix`.
     """
     a = np.asarray(a, dtype=np.int64)
     b = np.asarray(b, dtype=np.int64)
@@ -159,7 +159,7 @@ def parse_decimal(buf: np.ndarray, a: np.ndarray, b: np.ndarray, max_width: int 
     out = np.full(n, np.nan)
     long = length > 16
     if long.any():
-        out[long] = _parse_decimal_matrix(src, a[long], b[long], max_width)
+        out[long] = parse_decimal_matrix(src, a[long], b[long], max_width)
     short = length <= 8
     for rows, wide in ((np.flatnonzero(short & (length > 0)), False),
                        (np.flatnonzero(~short & ~long), True)):
@@ -168,24 +168,24 @@ def parse_decimal(buf: np.ndarray, a: np.ndarray, b: np.ndarray, max_width: int 
         for k in range(0, rows.size, _CHUNK):  # blocks whose temporaries stay in the CPU cache
             r = rows[k:k + _CHUNK]
             ln, bb = length[r], b[r]
-            lo = (_words_at(src, bb - 8) ^ _B30) & _KEEP[np.minimum(ln, 8)]
+            lo = (words_at(src, bb - 8) ^ _B30) & _KEEP[np.minimum(ln, 8)]
             ok, mant, col = _word_digits(lo)
             nfrac = _NFRAC[col]
             if wide:
-                hi = (_words_at(src, bb - 16) ^ _B30) & _KEEP[ln - 8]
+                hi = (words_at(src, bb - 16) ^ _B30) & _KEEP[ln - 8]
                 ok_hi, mant_hi, col_hi = _word_digits(hi)
                 ok &= ok_hi & ((col == 8) | (col_hi == 8))
                 mant = mant_hi * 10 ** (8 - _DOT[col]) + mant
                 nfrac = nfrac + np.where(col_hi < 8, _NFRAC[col_hi] + 8 - _DOT[col], 0)
                 ok &= ln - _DOT[col] - _DOT[col_hi] <= 15
             ok &= ln > _DOT[col]  # a digit at least
-            val = mant.astype(np.float64) / _POW10_F[nfrac]
+            val = mant.astype(np.float64) / POW10_F[nfrac]
             val[~ok] = np.nan
             out[r] = val
     return np.where(first == 45, -out, out)
 
 
-def _parse_decimal_matrix(buf: np.ndarray, a: np.ndarray, b: np.ndarray, max_width: int = 17) -> np.ndarray:
+def parse_decimal_matrix(buf: np.ndarray, a: np.ndarray, b: np.ndarray, max_width: int = 17) -> np.ndarray:
     """:func:`parse_decimal` for numbers longer than 8 characters (TAG times, positions).
 
     The numbers are right-aligned in a byte matrix, so every
@@ -240,7 +240,7 @@ def _parse_decimal_matrix(buf: np.ndarray, a: np.ndarray, b: np.ndarray, max_wid
     return val
 
 
-def _days_from_civil(y: np.ndarray, m: np.ndarray, d: np.ndarray) -> np.ndarray:
+def days_from_civil(y: np.ndarray, m: np.ndarray, d: np.ndarray) -> np.ndarray:
     """Days since 1970-01-01 of the proleptic Gregorian date (H. Hinnant's algorithm)."""
     y = y - (m <= 2)
     era = np.floor_divide(y, 400)
@@ -251,7 +251,7 @@ def _days_from_civil(y: np.ndarray, m: np.ndarray, d: np.ndarray) -> np.ndarray:
     return era * 146097 + doe - 719468
 
 
-def _hms_to_s(v: np.ndarray) -> np.ndarray:
+def hms_to_s(v: np.ndarray) -> np.ndarray:
     """NMEA ``hhmmss.ss`` (as a number) to seconds of the day."""
     hh = np.floor(v / 10000.0)
     mm = np.floor((v - hh * 10000.0) / 100.0)
@@ -260,14 +260,14 @@ def _hms_to_s(v: np.ndarray) -> np.ndarray:
     return np.where(ok, hh * 3600.0 + mm * 60.0 + ss, np.nan)
 
 
-def _ddmm_to_deg(v: np.ndarray, hemi: np.ndarray, neg_letter: int) -> np.ndarray:
+def ddmm_to_deg(v: np.ndarray, hemi: np.ndarray, neg_letter: int) -> np.ndarray:
     """NMEA ``dddmm.mmmm`` plus hemisphere letter to signed decimal degrees."""
     deg = np.floor(v / 100.0)
     out = deg + (v - deg * 100.0) / 60.0
     return np.where(hemi == neg_letter, -out, out)
 
 
-def _iso_seconds(buf: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def iso_seconds(buf: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Parse ISO-8601 UTC timestamps ``buf[a:b]`` to seconds since 1970 (NaN when invalid).
 
     Accepted, checked byte by byte (vectorised): ``YYYY-MM-DD`` ``T`` or blank
@@ -342,14 +342,14 @@ def _iso_seconds(buf: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     off_s = (oh * 3600 + off_min * 60) * np.where(sign_b == 45, -1, 1)
     good &= (rest == 0) | ((rest == 1) & (sign_b == 90)) | off_hh | off_colon | off_plain
     good &= ~(off_colon | off_plain) | (off_min < 60)
-    days = _days_from_civil(year, month, day)
+    days = days_from_civil(year, month, day)
     total_us = (days * 86400 + hh * 3600 + mi * 60 + ss - np.where(is_off, off_s, 0)) * 1_000_000 + us
     vals = total_us / 1e6
     out[rows[good]] = vals[good]
     return out
 
 
-class _PrefixXor:
+class PrefixXor:
     """XOR of ``buf[0:i]`` at any positions ``i``, from a running XOR over 64-bit words.
 
     The XOR of ``buf[a:b]`` is ``at(b) ^ at(a)``. Accumulating 8-byte words is

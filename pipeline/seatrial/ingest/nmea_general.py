@@ -8,30 +8,30 @@ from __future__ import annotations
 import numpy as np
 
 from seatrial.ingest.nmea_decode import (
-    _byte_at,
-    _hex2,
-    _iso_seconds,
-    _next_pos,
-    _PrefixXor,
-    _prev_pos,
+    PrefixXor,
+    byte_at,
+    hex2,
+    iso_seconds,
+    next_pos,
     parse_decimal,
+    prev_pos,
 )
-from seatrial.ingest.nmea_lines import SentenceTable, _Lines
+from seatrial.ingest.nmea_lines import Lines, SentenceTable
 
 _DOLLAR, _BANG, _STAR, _COMMA, _BSLASH, _NL, _CR = 36, 33, 42, 44, 92, 10, 13
 
 
-def _with_general(data: bytes, lines: _Lines, odd: np.ndarray, odd_starts: np.ndarray,
-                  odd_ends: np.ndarray, tb: SentenceTable) -> _Lines | None:
+def with_general(data: bytes, lines: Lines, odd: np.ndarray, odd_starts: np.ndarray,
+                  odd_ends: np.ndarray, tb: SentenceTable) -> Lines | None:
     """``lines`` with its ``odd`` lines (``data[odd_starts[i]:odd_ends[i]]``) parsed by
-    :func:`_general_lines` on a buffer of those lines alone; None when more than half of the
+    :func:`general_lines` on a buffer of those lines alone; None when more than half of the
     lines are odd (the general path on the whole text is then the cheaper one)."""
     if odd.size:
         if odd.size > lines.nlines // 2:
             return None
         last_open = lines.unterminated_last and odd[-1] == lines.nlines - 1
         sub = b"\n".join([data[a:b] for a, b in zip(odd_starts.tolist(), odd_ends.tolist())])
-        rest = _general_lines(sub if last_open else sub + b"\n", tb)
+        rest = general_lines(sub if last_open else sub + b"\n", tb)
         assert rest.nlines == odd.size, (rest.nlines, odd.size)
         lines.put(odd, rest)
         lines.lines_general = int(odd.size)
@@ -39,7 +39,7 @@ def _with_general(data: bytes, lines: _Lines, odd: np.ndarray, odd_starts: np.nd
 
 
 
-def _general_lines(data: bytes, tb: SentenceTable) -> _Lines:
+def general_lines(data: bytes, tb: SentenceTable) -> Lines:
     """The per-line arrays of any NMEA text (the general path: every line shape).
 
     ``$``/``!``, ``*``, ``,`` and ``\\`` of every line are found by ``np.searchsorted``
@@ -66,34 +66,34 @@ def _general_lines(data: bytes, tb: SentenceTable) -> _Lines:
     dpos = np.flatnonzero((raw == _DOLLAR) | (raw == _BANG)).astype(np.int64)
     spos = np.flatnonzero(raw == _STAR).astype(np.int64)
     bpos = np.flatnonzero(raw == _BSLASH).astype(np.int64)
-    sidx = _next_pos(dpos, starts)
+    sidx = next_pos(dpos, starts)
     has_sentence = sidx < ends
-    star = _prev_pos(spos, ends)
+    star = prev_pos(spos, ends)
     ok = has_sentence & (star > sidx) & (ends - star == 3)
-    cs = _hex2(buf, star + 1)
-    px = _PrefixXor(buf, n)
+    cs = hex2(buf, star + 1)
+    px = PrefixXor(buf, n)
     sidx_c = np.where(ok, sidx, 0)
     star_c = np.where(ok, star, 0)
     calc = px.at(star_c) ^ px.at(sidx_c + 1)
     ok &= (cs >= 0) & (calc == cs)
 
     # -- TAG block: "\" ... "*hh" "\" before the sentence
-    tagged = _byte_at(buf, starts) == _BSLASH
-    tag_end = _next_pos(bpos, starts + 1)
-    tag_star = _next_pos(spos, starts + 1)
+    tagged = byte_at(buf, starts) == _BSLASH
+    tag_end = next_pos(bpos, starts + 1)
+    tag_star = next_pos(spos, starts + 1)
     tag_ok = tagged & (tag_end < sidx) & (tag_star < tag_end) & (tag_end - tag_star == 3)
     tstar_c = np.where(tag_ok, tag_star, 0)
     tag_calc = px.at(tstar_c) ^ px.at(np.where(tag_ok, starts + 1, 0))
-    tag_ok &= (_hex2(buf, tag_star + 1) == tag_calc)
+    tag_ok &= (hex2(buf, tag_star + 1) == tag_calc)
     ok &= ~tagged | tag_ok
 
 
     # -- sentence type (3 letters after a 2-letter talker), and its first comma
     code = np.zeros(nlines, dtype=np.int64)
     for k in (3, 4, 5):
-        code = (code << 8) | _byte_at(buf, sidx_c + k).astype(np.int64)
+        code = (code << 8) | byte_at(buf, sidx_c + k).astype(np.int64)
     checksum_ok = ok.copy()
-    ok &= (_byte_at(buf, sidx_c + 6) == _COMMA) | (sidx_c + 6 == star_c)
+    ok &= (byte_at(buf, sidx_c + 6) == _COMMA) | (sidx_c + 6 == star_c)
     cpos = np.flatnonzero(raw == _COMMA).astype(np.int64)
 
     # -- per-line time stamps from TAG blocks and ISO prefixes
@@ -104,12 +104,12 @@ def _general_lines(data: bytes, tb: SentenceTable) -> _Lines:
         te = tag_star[tag_rows]
         # "c:" at the start of the block (checked directly) or after a comma (searched)
         c_at = ts.copy()
-        other = np.flatnonzero((_byte_at(buf, ts) != ord("c")) | (_byte_at(buf, ts + 1) != ord(":")))
+        other = np.flatnonzero((byte_at(buf, ts) != ord("c")) | (byte_at(buf, ts + 1) != ord(":")))
         if other.size:
             cc = np.flatnonzero((raw[:-1] == ord("c")) & (raw[1:] == ord(":"))).astype(np.int64)
-            c_at[other] = _next_pos(cc, ts[other])
-        c_ok = (c_at < te) & ((c_at == ts) | (_byte_at(buf, c_at - 1) == _COMMA))
-        v_end = np.minimum(_next_pos(cpos, c_at + 2), te)
+            c_at[other] = next_pos(cc, ts[other])
+        c_ok = (c_at < te) & ((c_at == ts) | (byte_at(buf, c_at - 1) == _COMMA))
+        v_end = np.minimum(next_pos(cpos, c_at + 2), te)
         val = parse_decimal(buf, np.where(c_ok, c_at + 2, 0), np.where(c_ok, v_end, 0))
         val = np.where(val > 1e11, val / 1000.0, val)  # unix milliseconds
         line_time[tag_rows] = val
@@ -119,9 +119,9 @@ def _general_lines(data: bytes, tb: SentenceTable) -> _Lines:
         b = sidx[iso_rows]
         # trim the blanks between the stamp and the sentence
         for _ in range(4):
-            blank = (_byte_at(buf, b - 1) == 32) | (_byte_at(buf, b - 1) == 9)
+            blank = (byte_at(buf, b - 1) == 32) | (byte_at(buf, b - 1) == 9)
             b = b - (blank & (b > a))
-        line_time[iso_rows] = _iso_seconds(buf, a, b)
+        line_time[iso_rows] = iso_seconds(buf, a, b)
 
     # -- fields of the sentences we use
     first_comma_k = np.searchsorted(cpos, sidx_c, side="left")
@@ -149,10 +149,10 @@ def _general_lines(data: bytes, tb: SentenceTable) -> _Lines:
     is_num = np.repeat([isn for _, _, isn in keys], sizes)
     values = np.full(all_rows.size, np.nan)
     values[is_num] = parse_decimal(buf, fa[is_num], fb[is_num])
-    letters = np.where(fb > fa, _byte_at(buf, fa), 0)
+    letters = np.where(fb > fa, byte_at(buf, fa), 0)
     offsets = np.concatenate(([0], np.cumsum(sizes)))
 
-    out = _Lines.empty(nlines, unterminated_last, tb)
+    out = Lines.empty(nlines, unterminated_last, tb)
     out.checksum_ok = checksum_ok
     out.tag_row[tag_rows] = True
     out.iso_row[iso_rows] = True

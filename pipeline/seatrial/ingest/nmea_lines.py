@@ -1,5 +1,5 @@
 """What the NMEA parser's paths give back (``ingest.nmea``): the per-line arrays of a text
-(:class:`_Lines`), their compact form of the used lines only (:class:`_Compact`, what a chunk
+(:class:`Lines`), their compact form of the used lines only (:class:`CompactLines`, what a chunk
 of a streamed log keeps), and the sentence table the paths read (:class:`SentenceTable`, built
 by ``ingest.nmea`` from its ``SENTENCES`` and ``_FIELDS``, where the sentence tables live)."""
 
@@ -31,7 +31,7 @@ class SentenceTable:
 
 
 @dataclass
-class _Lines:
+class Lines:
     """Per-line results of a parser path, one entry per non-empty line.
 
     ``checksum_ok``: sentence (and TAG block) checksums valid (``~checksum_ok`` are the bad
@@ -57,31 +57,31 @@ class _Lines:
     _ARRAYS = ("checksum_ok", "tcode", "tag_row", "iso_row", "line_time", "num", "let")
 
     @classmethod
-    def concat(cls, parts: list[_Lines]) -> _Lines:
+    def concat(cls, parts: list[Lines]) -> Lines:
         """The lines of consecutive blocks as one."""
         return cls(sum(p.nlines for p in parts), parts[-1].unterminated_last,
                    *[np.concatenate([getattr(p, k) for p in parts]) for k in cls._ARRAYS],
                    lines_general=sum(p.lines_general for p in parts))
 
     @classmethod
-    def empty(cls, nlines: int, unterminated_last: bool, tb: SentenceTable) -> _Lines:
+    def empty(cls, nlines: int, unterminated_last: bool, tb: SentenceTable) -> Lines:
         return cls(nlines, unterminated_last, np.zeros(nlines, dtype=bool),
                    np.full(nlines, -1, dtype=np.int8), np.zeros(nlines, dtype=bool),
                    np.zeros(nlines, dtype=bool), np.full(nlines, np.nan),
                    np.full((nlines, tb.num_slots), np.nan), np.zeros((nlines, tb.let_slots), dtype=np.uint8))
 
-    def put(self, idx: np.ndarray, other: _Lines) -> None:
+    def put(self, idx: np.ndarray, other: Lines) -> None:
         """Set the lines ``idx`` from ``other`` (its lines in order)."""
         for name in self._ARRAYS:
             getattr(self, name)[idx] = getattr(other, name)
 
-    def compact(self, first_line: int = 0) -> _Compact:
+    def compact(self, first_line: int = 0) -> CompactLines:
         """The used lines only (``tcode >= 0``) with their line numbers (``first_line`` + index)
         and the counts of the others: what ``_finish`` needs (the stamps that time the other
         lines are those of used lines), at about 70 bytes per used line instead of the text."""
         keep = np.flatnonzero(self.tcode >= 0)
         bad = ~self.checksum_ok
-        return _Compact(
+        return CompactLines(
             nlines=self.nlines, line=keep.astype(np.int64) + first_line, tcode=self.tcode[keep],
             line_time=self.line_time[keep], num=self.num[keep], let=self.let[keep],
             n_bad=int(bad.sum()), n_other=int((self.checksum_ok & (self.tcode < 0)).sum()),
@@ -91,10 +91,10 @@ class _Lines:
 
 
 @dataclass
-class _Compact:
-    """The used lines of a text (``_Lines.compact``) or of consecutive chunks of it
-    (``_Compact.concat``): ``line`` [index among the non-empty lines], ``tcode``,
-    ``line_time``, ``num``, ``let`` as in ``_Lines``; ``nlines`` non-empty lines, ``n_bad``
+class CompactLines:
+    """The used lines of a text (``Lines.compact``) or of consecutive chunks of it
+    (``CompactLines.concat``): ``line`` [index among the non-empty lines], ``tcode``,
+    ``line_time``, ``num``, ``let`` as in ``Lines``; ``nlines`` non-empty lines, ``n_bad``
     failing a checksum, ``n_other`` valid of another type, ``last_bad``/``unterminated_last`` of
     the last line, ``n_tag``/``n_iso`` valid lines with a TAG / ISO stamp."""
 
@@ -113,7 +113,7 @@ class _Compact:
     lines_general: int = 0
 
     @classmethod
-    def concat(cls, parts: list[_Compact]) -> _Compact:
+    def concat(cls, parts: list[CompactLines]) -> CompactLines:
         """Consecutive chunks as one text (their ``line`` numbers already offset)."""
         if len(parts) == 1:
             return parts[0]
