@@ -4,7 +4,7 @@ writer of a baseline commit, on the same trace inputs, in the same process.
 The inputs are those of a run: a synthetic fleet of 15-minute 10 Hz NMEA TAG trials
 (``simulate_fleet``, 20 per vessel, as the nightly run and ``bench fleet``) run with
 ``--traces none --no-report``, then each vessel's job (``worker.process_vessel``, gaps on,
-``--traces all``) with ``traces.write_trace`` replaced by a recorder: the keyword arguments
+``--traces all``) with ``trace_write.write_trace`` replaced by a recorder: the keyword arguments
 ``trace_data.trace_inputs`` built for every trial (models, gap simulations, events, IMO).
 
 The baseline writer is ``pipeline/report/traces.py`` of ``BASELINE_COMMIT`` (the last commit
@@ -59,7 +59,7 @@ def trace_inputs_of_a_run(root: Path, n_vessels: int, seed: int = 11) -> list[di
     """The ``write_trace`` keyword arguments of every trial of a simulated fleet (module docstring)."""
     import duckdb
 
-    from seatrial.report import traces
+    from seatrial.report import trace_write
     from seatrial.run import driver, worker
     from seatrial.run.jobs import VesselJob
     from seatrial.sim.simulate import simulate_fleet
@@ -79,13 +79,13 @@ def trace_inputs_of_a_run(root: Path, n_vessels: int, seed: int = 11) -> list[di
     finally:
         con.close()
     captured: list[dict] = []
-    real = traces.write_trace
-    traces.write_trace = lambda path, **kw: captured.append(kw)
+    real = trace_write.write_trace
+    trace_write.write_trace = lambda path, **kw: captured.append(kw)
     try:
         for job in jobs:
             worker.process_vessel(job)
     finally:
-        traces.write_trace = real
+        trace_write.write_trace = real
     return captured
 
 

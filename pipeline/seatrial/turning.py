@@ -414,7 +414,7 @@ TRACE_PROPERTIES = ("side", "rudder_deg", "heading_change_deg", "track_source", 
 
 
 def trace_track(frame: pd.DataFrame, row: dict) -> dict:
-    """The ``track`` of seatrial.report.traces.write_trace for a turning test.
+    """The ``track`` of seatrial.report.trace_write.write_trace for a turning test.
 
     x, y [m] of the frame (:func:`frame_track`, the stage's own track) and the marks at the
     rudder order and at 10, 90 and 180 deg of heading change, labelled with what is measured

@@ -12,9 +12,8 @@ import pytest
 
 from seatrial import criterion
 from seatrial.common.rows import finite_or_none, row_value
-from seatrial.physics import effects as fx
 from seatrial.physics import hasegawa as hg
-from seatrial.physics import units
+from seatrial.physics import plants, units
 from seatrial.physics.grid import resample, uniform_grid
 from seatrial.physics.zigzag import LinearNomoto, simulate_zigzag
 from seatrial.sim import rawwriters, sample_archive, simulate
@@ -61,12 +60,12 @@ def test_simulate_holds_no_rawwriters_shim():
 
 
 @pytest.mark.parametrize("effect, params, direct", [
-    ("second_order", {"T1": 40.0, "T2": 6.0, "T3": 3.0}, lambda K, dr: fx.SecondOrderPlant(K, 40.0, 6.0, 3.0, dr)),
-    ("dead_time", {"tau_s": 2.0}, lambda K, dr: fx.DeadTimePlant(K, 35.0, 2.0, dr)),
-    ("heading_drift", {"drift_deg_min": 0.2}, lambda K, dr: fx.HeadingDriftPlant(K, 35.0, 0.2, dr)),
+    ("second_order", {"T1": 40.0, "T2": 6.0, "T3": 3.0}, lambda K, dr: plants.SecondOrderPlant(K, 40.0, 6.0, 3.0, dr)),
+    ("dead_time", {"tau_s": 2.0}, lambda K, dr: plants.DeadTimePlant(K, 35.0, 2.0, dr)),
+    ("heading_drift", {"drift_deg_min": 0.2}, lambda K, dr: plants.HeadingDriftPlant(K, 35.0, 0.2, dr)),
 ])
 def test_fleet_plant_is_the_effects_plant(effect, params, direct):
-    # the fleet's plants are seatrial.physics.effects' plants (forward model), not a second copy
+    # the fleet's plants are seatrial.physics.plants' plants (forward model), not a second copy
     K, T, dr = 0.05, 35.0, 0.4
     a = simulate.fleet_plant(K, T, dr, effect, params, 7.0)
     b = direct(K, dr)

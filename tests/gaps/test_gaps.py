@@ -13,6 +13,7 @@ import pytest
 from helpers import marin_frame
 
 from seatrial.gaps import vessel_gaps
+from seatrial.physics import gap_model
 from seatrial.sim.gap_cases import StubDetection, synthetic_vessel
 
 # at or above the detectability thresholds measured by bench/bench_gaps.py (docs/model_gaps.md:
@@ -350,7 +351,7 @@ def test_integrator_fit_reuses_the_residual_batch_for_its_jacobian(monkeypatch):
     prob, prepared = _fit_problem(("nonlinear_damping",))
     th = np.array([0.1, 20.0, 0.05] + [0.0] * len(prepared))
     lo, hi, sc = gf.search_bounds(prob.tnames, {"K": 0.1, "T": 20.0, "rmax": 1.0, "L_over_U": 15.0}, 1.0)
-    fresh = gf.Problem(prob.spec, prepared, 1.0)
+    fresh = gap_model.Problem(prob.spec, prepared, 1.0)
     J_ref, f_ref = fresh.jac(th, lo, hi, sc, with_f0=True)
     prob.jac_bounds = (lo, hi, sc)
     calls = []
@@ -427,12 +428,11 @@ def test_linear_core_jacobian_moves_k_without_simulating(effects, monkeypatch):
     # differences, every copy simulated (a fresh Problem without the workers map).
     from scipy.optimize._numdiff import approx_derivative
 
-    from seatrial.physics import gap_fit as gf
 
     prob, prepared = _fit_problem(effects)
     x0 = {"K": 0.09, "T": 22.0, "tau_s": 0.3, "T2_s": 3.0, "T3_s": 1.0}
     th = np.array([x0[nm] for nm in prob.tnames])
-    ref = gf.Problem(prob.spec, prepared, 1.0)
+    ref = gap_model.Problem(prob.spec, prepared, 1.0)
     J_ref = approx_derivative(ref.residual, th, method="2-point", f0=ref.residual(th))
     f0 = prob.residual(th)
     calls = []
@@ -455,7 +455,7 @@ def test_compiled_cores_leave_every_row_and_the_narrative_unchanged(effect, magn
     and the cubic integrators)."""
     from seatrial.physics import cells
 
-    if cells._kernels() is None:
+    if cells.compiled_kernels() is None:
         pytest.fail(f"numba is a core dependency; the compiled cell cores are missing: {cells.COMPILED_ERROR}")
     vessel, trials = synthetic_vessel(effect, magnitude, seed)
     fast = vessel_gaps(vessel, trials)

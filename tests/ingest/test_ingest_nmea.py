@@ -16,7 +16,8 @@ from seatrial.common.columns import validate_frame
 from seatrial.ingest import ingest_file
 from seatrial.ingest.nmea import parse_nmea
 from seatrial.ingest.nmea_decode import parse_decimal
-from seatrial.vessel import KNOT, TrialMeta
+from seatrial.physics.units import KNOT
+from seatrial.vessel import TrialMeta
 
 
 def _realistic_lines() -> list[str]:

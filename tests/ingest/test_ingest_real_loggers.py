@@ -24,7 +24,9 @@ from seatrial.common.errors import TrialDataError
 from seatrial.common.resources import FORMATS_DIR
 from seatrial.ingest import ingest_file
 from seatrial.ingest.nmea import parse_nmea
+from seatrial.physics.units import KNOT
 from seatrial.physics.zigzag import LinearNomoto
+from seatrial.sim import rawwriters
 from seatrial.sim import simulate as sim
 from seatrial.sim.rawwriters import (
     write_bridgelog_eu,
@@ -33,7 +35,7 @@ from seatrial.sim.rawwriters import (
     write_nmea_iso,
     write_nmea_tag,
 )
-from seatrial.vessel import KNOT, TrialMeta, load_sidecar, load_vessel
+from seatrial.vessel import TrialMeta, load_sidecar, load_vessel
 
 normalize_mod = importlib.import_module("seatrial.ingest.normalize")
 
@@ -364,10 +366,10 @@ def _fleet_trial(tmp_path: Path, seed: int, i: int, j: int, rate_hz: float, dura
     """
     from datetime import datetime, timezone
     v = sim._fleet_vessel(np.random.default_rng([seed, 1, i]), i, sim.FLEET_EFFECTS)
-    sim.write_vessel_toml(tmp_path / v["id"] / "vessel.toml", v["toml"])
+    rawwriters.write_vessel_toml(tmp_path / v["id"] / "vessel.toml", v["toml"])
     ck = j % 6 == 5
     rud, trig = sim.ZIGZAG_ANGLES[j % len(sim.ZIGZAG_ANGLES)]
-    fmts = tuple(sim.WRITERS)
+    fmts = tuple(rawwriters.WRITERS)
     job = {"vessel": v, "trial_id": f"{v['id']}-t{j:03d}", "seed_seq": [seed, 2, i, j],
            "kind": "course_keeping" if ck else "zigzag", "rudder_deg": None if ck else rud,
            "trigger_deg": None if ck else trig, "first_side": None if ck else (1 if (j // 2) % 2 == 0 else -1),

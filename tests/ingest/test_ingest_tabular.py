@@ -11,7 +11,8 @@ from seatrial.common.errors import TrialDataError
 from seatrial.common.resources import FORMATS_DIR
 from seatrial.ingest import ingest_file
 from seatrial.ingest.formats import load_format
-from seatrial.vessel import KNOT, TrialMeta
+from seatrial.physics.units import KNOT
+from seatrial.vessel import TrialMeta
 
 
 @pytest.fixture(scope="module")

@@ -4,6 +4,7 @@ reduce to the base model when the effect vanishes (seatrial.physics.effects)."""
 import numpy as np
 import pytest
 
+from seatrial.physics import cells, gap_model
 from seatrial.physics import effects as fx
 from seatrial.physics.nomoto import simulate_heading
 from seatrial.physics.zigzag import LinearNomoto, simulate_zigzag
@@ -69,7 +70,7 @@ def test_norrbin_steady_turn():
 
 
 def test_second_order_dc_gain_and_split():
-    K1, Ta, K2, Tb = fx.second_order_split(K, 20.0, 3.0, 1.0)
+    K1, Ta, K2, Tb = cells.second_order_split(K, 20.0, 3.0, 1.0)
     assert K1 + K2 == pytest.approx(K)
     t = np.arange(0, 600, 0.5)
     _, r = fx.simulate_second_order(t, np.full(t.size, 5.0), K, 20.0, 3.0, 1.0)
@@ -155,7 +156,7 @@ def test_a_runaway_integrator_copy_is_non_finite_without_a_warning():
 def _cores_available():
     from seatrial.physics import cells
 
-    if cells._kernels() is None:
+    if cells.compiled_kernels() is None:
         pytest.fail(f"numba is a core dependency; the compiled cell cores are missing: {cells.COMPILED_ERROR}")
     return cells
 
@@ -221,7 +222,6 @@ def test_the_fit_runs_on_the_compiled_cores(monkeypatch):
     second order, the cubic and speed-scaled integrator), counted here."""
     cells = _cores_available()
     from seatrial.physics import _cells_fast
-    from seatrial.physics import gap_fit as gf
 
     calls = {}
     for name in ("first_order_cells", "second_order_cells", "etd_rate_linear", "etd_rate_cubic1", "etd_rate_cubic",
@@ -232,17 +232,17 @@ def test_the_fit_runs_on_the_compiled_cores(monkeypatch):
     rng = np.random.default_rng(2)
     t = np.arange(201.0)
     rud = np.where(np.sin(t / 25.0) > 0, 10.0, -10.0)
-    tr = gf.Trial("t0", t, np.cumsum(rud) * 0.01, rud[:-1], t, rud, np.zeros(t.size),
+    tr = gap_model.Trial("t0", t, np.cumsum(rud) * 0.01, rud[:-1], t, rud, np.zeros(t.size),
                   1.0 - 0.001 * t[:-1], True, t, 10.0, 10.0, 1, 0.0, 0.0, np.array([0]), np.array([1]))
     for effects, key in [((), "first_order_cells"), (("second_order",), "second_order_cells"),
                          (("speed_loss",), "etd_rate_linear"), (("nonlinear_damping",), "etd_rate_cubic1")]:
-        prob = gf.Problem(gf.Spec(effects), [tr], 1.0, sub_frac=10.0)
+        prob = gap_model.Problem(gap_model.Spec(effects), [tr], 1.0, sub_frac=10.0)
         p = {"K": 0.1, "T": 20.0, "T2_s": 2.0, "T3_s": 1.0, "exponent": 1.0, "alpha_s2_deg2": 0.01, "r0_0": 0.0}
         prob.simulate([np.array([p[n] for n in prob.tnames])])
         assert calls.get(key, 0) == 1, (effects, calls)
     cells.etd_cells(1.0, rng.normal(size=(2, 30)), [K, K], [T, T], [0.3, 0.3], [0.0, 0.0], n_sub=4)
     assert calls.get("etd_rate_cubic") == 1
-    prob = gf.Problem(gf.Spec(("dead_time",)), [tr], 1.0)
+    prob = gap_model.Problem(gap_model.Spec(("dead_time",)), [tr], 1.0)
     prob.simulate([np.array([0.1, 20.0, 0.7])])  # a new delay: the rudder's cell means at t - tau
     assert prob.tnames == ["K", "T", "tau_s"] and calls.get("cell_means") == 1
 
@@ -285,15 +285,14 @@ def test_speed_scaling_without_its_reference_speed_is_named():
 def test_speed_loss_problem_without_the_trials_speed_is_named():
     """A speed_loss Problem needs every trial's speed per cell: a trial without it (speed_cells None)
     is named in a ValueError (it was a TypeError from None[-1])."""
-    from seatrial.physics import gap_fit as gf
 
     t = np.arange(201.0)
     rud = np.where(np.sin(t / 25.0) > 0, 10.0, -10.0)
-    tr = gf.Trial("no-speed", t, np.cumsum(rud) * 0.01, rud[:-1], t, rud, np.zeros(t.size),
+    tr = gap_model.Trial("no-speed", t, np.cumsum(rud) * 0.01, rud[:-1], t, rud, np.zeros(t.size),
                   None, False, t, 10.0, 10.0, 1, 0.0, 0.0, np.array([0]), np.array([1]))
     with pytest.raises(ValueError, match="no-speed.*speed_loss"):
-        gf.Problem(gf.Spec(("speed_loss",)), [tr], 1.0)
-    assert gf.Problem(gf.Spec(()), [tr], 1.0).tnames == ["K", "T"]  # the speed is needed by speed_loss only
+        gap_model.Problem(gap_model.Spec(("speed_loss",)), [tr], 1.0)
+    assert gap_model.Problem(gap_model.Spec(()), [tr], 1.0).tnames == ["K", "T"]  # the speed is needed by speed_loss only
 
 
 def test_make_plant_builds_every_effect_but_the_wind():

@@ -7,8 +7,9 @@ import pytest
 from scipy.linalg import expm, solve_continuous_are
 
 from seatrial.physics import hasegawa as hg
+from seatrial.physics import units
 
-G = hg.G_ACC
+G = units.G
 
 # Hasegawa (1980) Table 1 (OCR read as docs/conventions.md §7): model particulars and derivatives
 # (x 1e-3 in the table), the full-scale length of §3.4, and the paper's lambda2, lambda3 (§3.4).

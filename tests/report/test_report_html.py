@@ -37,6 +37,7 @@ import duckdb
 import numpy as np
 import pytest
 
+from seatrial.report import fleet_data
 from seatrial.report import html as fleet_report
 
 SECTION_IDS = [sid for sid, _ in fleet_report.SECTIONS]
@@ -374,7 +375,7 @@ def test_report_content_matches_the_database(browser, report):
     trial_margins = [min(float(x) for x in (r[6], r[9]) if x) for r in cells("imo-trials") if r[6] or r[9]]
     assert trial_margins == sorted(trial_margins), trial_margins
     # the loading condition is not stored today: the page says so instead of guessing
-    if fleet_report.LOADING_COLUMNS[0] not in _trial_columns(out):
+    if fleet_data.LOADING_COLUMNS[0] not in _trial_columns(out):
         assert browser.evaluate("document.getElementById('loading-note') !== null")
 
 
@@ -440,7 +441,7 @@ def test_loading_condition_dates_and_runs_table_when_present(browser, report, tm
         con.execute("INSERT INTO runs VALUES (1, '2026-06-01 01:00', 20, 7), (2, '2026-06-02 01:00', 3, 0)")
     finally:
         con.close()
-    data = fleet_report.load_report_data(out)
+    data = fleet_data.load_report_data(out)
     assert data.loading_column == "loading"
     assert set(data.kt["loading"]) == {"ballast", "laden"}
     assert data.last_run_source == "runs table" and data.last_run["run_id"] == 2

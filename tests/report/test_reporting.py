@@ -20,7 +20,7 @@ import pytest
 
 from seatrial.physics.units import KNOT
 from seatrial.physics.zigzag import LinearNomoto
-from seatrial.report import fleet_figures
+from seatrial.report import fleet_data, fleet_figures
 from seatrial.report import html as fleet_report
 from seatrial.report.traces import read_trace
 from seatrial.sim.rawwriters import write_nmea_tag, write_sidecar, write_vessel_toml
@@ -61,7 +61,7 @@ def test_pipeline_traces_match_the_normalized_parquet(sample_run):
         methods = {m for t, m in kt if t == trial_id}
         for m in methods:  # every identified model is drawn, with its residual
             assert f"heading/{m}" in tr and f"residual/{m}" in tr
-            # models and residuals are curves at 1 Hz (traces.CURVE_HZ) on a subset of the frame's instants
+            # models and residuals are curves at 1 Hz (trace_write.CURVE_HZ) on a subset of the frame's instants
             hm = np.interp(tr[f"heading/{m}"]["time"], h["time"], h["values"])
             np.testing.assert_allclose(tr[f"residual/{m}"]["values"], hm - tr[f"heading/{m}"]["values"], atol=1e-9)
         if gaps:
@@ -295,7 +295,7 @@ def test_model_test_shows_full_scale_k_t_and_full_scale_imo_limits(real_ships, t
 def test_a_fleet_of_full_scale_ships_shows_no_model_columns(sample_run):
     """With no model test in the fleet the overview and K, T table keep their plain columns."""
     out, _ = sample_run
-    data = fleet_report.load_report_data(out)
+    data = fleet_data.load_report_data(out)
     tables = page_tables(fleet_report.render_html(data))
     assert "scale" not in tables["vessels-table"][0] and "Lpp [m]" in tables["vessels-table"][0]
     assert "K [1/s]" in tables["kt-table"][0] and "K full scale [1/s]" not in tables["kt-table"][0]
@@ -378,7 +378,7 @@ def test_per_vessel_figures_drawn_in_parallel_are_the_same_page(real_ships, monk
     pids = fleet_figures.render_many([(os.getpid, ())] * fleet_figures.PARALLEL_MIN_FIGURES, workers=2)
     assert os.getpid() not in pids              # the pool really drew them
     out, _ = real_ships
-    data = fleet_report.load_report_data(out)
+    data = fleet_data.load_report_data(out)
     serial = fleet_report.render_html(data, "out", workers=1)
     monkeypatch.setattr(fleet_figures, "PARALLEL_MIN_FIGURES", 2)
     assert len(fleet_report.vessel_figure_calls(data)) >= 2
@@ -394,7 +394,7 @@ def test_the_run_draws_the_figures_on_its_workers_and_the_page_takes_them(sample
     out = tmp_path / "out"
     shutil.copytree(src, out, ignore=shutil.ignore_patterns("normalized", ".seatrial.lock"))
     cache = fleet_report.figure_cache_dir(out)
-    data = fleet_report.load_report_data(out)
+    data = fleet_data.load_report_data(out)
     keys = {fleet_figures.figure_key(c) for c in fleet_report.figure_calls(data).values()}
     assert len(keys) >= 5 and {p.stem for p in cache.glob("*.svg")} == keys  # drawn by the run, every one
     assert "report_figures" in summary.timings and not [w for w in summary.warnings if "figures" in w]

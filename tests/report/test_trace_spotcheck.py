@@ -28,7 +28,7 @@ from helpers import VESSEL, small_archive
 from typer.testing import CliRunner
 
 from seatrial.cli import app
-from seatrial.report import traces
+from seatrial.report import trace_write, traces
 
 runner = CliRunner()
 VID = "ship0"
@@ -176,7 +176,7 @@ def test_failing_verdict_names_the_negative_margin(tmp_path):
     imo = {"rudder_nominal_deg": 10.0, "trigger_nominal_deg": 10.0, "imo_first_limit_deg": 15.0,
            "imo_second_limit_deg": 32.5, "imo_first_overshoot_deg": 16.0, "imo_second_overshoot_deg": 20.0,
            "imo_pass": False, "imo_reason": "first overshoot 16.0 > 15.0 deg", "l_over_v_s": 20.0}
-    path = traces.write_trace(tmp_path / "f.rrd", vessel=VESSEL_NS, trial_id="f", frame=frame, imo=imo,
+    path = trace_write.write_trace(tmp_path / "f.rrd", vessel=VESSEL_NS, trial_id="f", frame=frame, imo=imo,
                               events=[(10.0, "info", "execute 1")])
     ev = traces.read_trace(path)["events"]
     assert ev["level"][-1] == "WARN" and ev["time"][-1] == 49.0
@@ -228,7 +228,7 @@ def test_map_positions_of_a_10_hz_log_are_one_per_second(tmp_path):
     lat, lon = 57.7 + 1e-5 * t, 11.9 - 2e-5 * t
     lat[5] = np.nan  # a dropped fix is left out of the track
     frame = pd.DataFrame({"t": t, "heading_deg": np.zeros_like(t), "lat_deg": lat, "lon_deg": lon})
-    d = traces.read_trace(traces.write_trace(tmp_path / "m.rrd", vessel=VESSEL_NS, trial_id="m", frame=frame))
+    d = traces.read_trace(trace_write.write_trace(tmp_path / "m.rrd", vessel=VESSEL_NS, trial_id="m", frame=frame))
     np.testing.assert_allclose(d["map/position"]["time"], np.arange(30.0), atol=1e-6)
     np.testing.assert_allclose(d["map/position"]["lat_lon"][:, 0], 57.7 + 1e-5 * np.arange(30.0), rtol=0, atol=1e-9)
     (line,) = d["map/track"]["static"]["GeoLineStrings:line_strings"]
@@ -243,7 +243,7 @@ def test_no_map_without_lat_lon(fleet, tmp_path):
     d = traces.read_trace(made[CK])
     assert not [e for e in d if e.startswith("map")]
     assert "heading/measured" in d
-    bare = traces.write_trace(tmp_path / "b.rrd", vessel=VESSEL_NS, trial_id="b", frame=f[["t", "heading_deg"]])
+    bare = trace_write.write_trace(tmp_path / "b.rrd", vessel=VESSEL_NS, trial_id="b", frame=f[["t", "heading_deg"]])
     assert not [e for e in traces.read_trace(bare) if e.startswith("map")]
 
 

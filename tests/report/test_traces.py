@@ -12,7 +12,7 @@ import pandas as pd
 import pytest
 
 from seatrial.physics.zigzag import LinearNomoto, simulate_zigzag
-from seatrial.report import traces
+from seatrial.report import trace_write, traces
 from seatrial.vessel import Vessel
 
 # The "measured" trial: a 10/10 zigzag of K = 0.08 1/s, T = 40 s at 0.5 s.
@@ -95,7 +95,7 @@ GOLDEN_TRACE = Path(__file__).resolve().parents[1] / "data" / "trace_golden_61bf
 def written(trial, tmp_path_factory):
     out = tmp_path_factory.mktemp("out")
     path = traces.trace_path(out, trial.vessel.id, "zz_001")
-    result = traces.write_trace(path, vessel=trial.vessel, trial_id="zz_001", frame=trial.frame,
+    result = trace_write.write_trace(path, vessel=trial.vessel, trial_id="zz_001", frame=trial.frame,
                                 detection=trial.detection, kt_rows=trial.kt_rows,
                                 simulations=trial.simulations, events=trial.events,
                                 gap={"base_rms_deg": 0.8, "extended_rms_deg": 0.1},
@@ -125,7 +125,7 @@ def test_entity_paths(written, trial):
 
     reader = RrdReader(str(written.path))
     (store,) = reader.recordings()
-    assert store.recording_id == traces.recording_id(trial.vessel.id, "zz_001")  # deterministic per trial
+    assert store.recording_id == trace_write.recording_id(trial.vessel.id, "zz_001")  # deterministic per trial
     assert store.application_id == "seatrial"
     assert {"/" + p for p in expected} <= set(reader.store().schema().entity_paths())
 
@@ -175,7 +175,7 @@ def test_series_equal_frame(written, trial):
 
 
 def test_simulations_and_residuals(written, trial):
-    # models and residuals on the frame's instants, at most one per second (traces.CURVE_HZ =
+    # models and residuals on the frame's instants, at most one per second (trace_write.CURVE_HZ =
     # the gap fit's 1 s grid): the values given, not resampled
     t = trial.frame["t"].to_numpy()
     k = _first_of_each_second(t)
@@ -212,7 +212,7 @@ def test_a_15_min_10_hz_trace_is_several_times_smaller(tmp_path):
                           psi0_deg=0.0, periods=[], warnings=[])
     vessel = Vessel(id="v", name="V", hull_form="cargo", lpp_m=120.0, beam_m=20.0, draught_m=7.0,
                     block_coefficient=0.72, speed_kn=14.0, rudder_area_m2=18.0)
-    path = traces.write_trace(tmp_path / "big.rrd", vessel=vessel, trial_id="big", frame=frame,
+    path = trace_write.write_trace(tmp_path / "big.rrd", vessel=vessel, trial_id="big", frame=frame,
                               detection=det, simulations=sims)
     # 14 series of 9001 rows: each row a 16-byte row id, two 8-byte times and a float64
     full_rate_bytes = 14 * n * (16 + 8 + 8 + 8)
@@ -251,7 +251,7 @@ def test_text_log_and_document(written, trial):
 
 
 def test_without_detection_and_models(tmp_path, trial):
-    path = traces.write_trace(tmp_path / "r.rrd", vessel=trial.vessel, trial_id="rej",
+    path = trace_write.write_trace(tmp_path / "r.rrd", vessel=trial.vessel, trial_id="rej",
                               frame=trial.frame[["t", "heading_deg"]], events=[(None, "error", "rejected")])
     d = traces.read_trace(path)
     assert set(d) == {"heading/measured", "events", "properties"}
@@ -260,7 +260,7 @@ def test_without_detection_and_models(tmp_path, trial):
 
 def test_bad_simulation_length_names_parameter(tmp_path, trial):
     with pytest.raises(ValueError, match="`simulations`.*'short'"):
-        traces.write_trace(tmp_path / "x.rrd", vessel=trial.vessel, trial_id="x", frame=trial.frame,
+        trace_write.write_trace(tmp_path / "x.rrd", vessel=trial.vessel, trial_id="x", frame=trial.frame,
                            simulations={"short": np.zeros(3)})
     assert list(tmp_path.iterdir()) == []
 
@@ -273,7 +273,7 @@ def test_failure_leaves_no_file(tmp_path, trial, monkeypatch):
 
     monkeypatch.setattr(trace_write, "properties_markdown", boom)
     with pytest.raises(RuntimeError, match="boom"):
-        traces.write_trace(tmp_path / "x.rrd", vessel=trial.vessel, trial_id="x", frame=trial.frame)
+        trace_write.write_trace(tmp_path / "x.rrd", vessel=trial.vessel, trial_id="x", frame=trial.frame)
     assert list(tmp_path.iterdir()) == []  # neither the final name nor the temp file
 
 
@@ -329,7 +329,7 @@ def test_same_content_as_the_recording_stream_writer(tmp_path, trial):
     (``rerun rrd compare --unordered``: every chunk's entity, component descriptors, timelines
     and values, row ids aside; empty chunks ignored) must find them equal, and read_trace the
     same entities, times and values."""
-    path = traces.write_trace(tmp_path / "new.rrd", **golden_kwargs(trial))
+    path = trace_write.write_trace(tmp_path / "new.rrd", **golden_kwargs(trial))
     new, old = traces.read_trace(path), traces.read_trace(GOLDEN_TRACE)
     assert set(new) == set(old) and len(old) == 27  # every entity of the table
     for entity, entry in old.items():
@@ -348,7 +348,7 @@ def test_same_content_as_the_recording_stream_writer(tmp_path, trial):
     # and the comparison does see a difference: one value off by 1e-9 deg
     kw = golden_kwargs(trial)
     kw["simulations"] = {**kw["simulations"], "exact_match": kw["simulations"]["exact_match"] + 1e-9}
-    off = traces.write_trace(tmp_path / "off.rrd", **kw)
+    off = trace_write.write_trace(tmp_path / "off.rrd", **kw)
     assert subprocess.run([cli, "rrd", "compare", "--unordered", "--ignore-chunks-without-components",
                            str(GOLDEN_TRACE), str(off)], capture_output=True).returncode != 0
 
@@ -391,7 +391,7 @@ def test_a_trace_is_a_few_record_batches_without_a_recording_stream(tmp_path, tr
     for models in (1, 4):
         calls.update(from_record_batch=0, SeriesLines=0)
         sims = dict(list(kw["simulations"].items())[:models])
-        path = traces.write_trace(tmp_path / f"m{models}.rrd", **{**kw, "simulations": sims})
+        path = trace_write.write_trace(tmp_path / f"m{models}.rrd", **{**kw, "simulations": sims})
         assert {f"heading/{m}" for m in sims} <= set(traces.read_trace(path))
         counts.append(dict(calls))
     # indexes: every sample, the curves, the two ends, executes, overshoots, map positions,
@@ -403,7 +403,7 @@ def test_a_trace_is_a_few_record_batches_without_a_recording_stream(tmp_path, tr
     # converted; then 4 models: only the 3 new models' 6 lines
     assert counts[0]["SeriesLines"] == 15 and counts[1]["SeriesLines"] == 6
     calls.update(SeriesLines=0)
-    traces.write_trace(tmp_path / "again.rrd", **kw)
+    trace_write.write_trace(tmp_path / "again.rrd", **kw)
     assert calls["SeriesLines"] == 0  # the same trial again: every style from the cache
 
 
@@ -411,12 +411,12 @@ def test_threads_released_per_trace(tmp_path, trial):
     # a trace must leave no native thread behind (a RecordingStream per trace left 4 until
     # rerun's sweep of dropped recordings; trace_write starts none; allow 1 per trace of slack)
     frame = trial.frame.iloc[:50]
-    traces.write_trace(tmp_path / "warm.rrd", vessel=trial.vessel, trial_id="warm", frame=frame)
+    trace_write.write_trace(tmp_path / "warm.rrd", vessel=trial.vessel, trial_id="warm", frame=frame)
     before = _native_threads()
     if before is None:
         pytest.skip("no /proc/self/status")
     for k in range(5):
-        traces.write_trace(tmp_path / f"{k}.rrd", vessel=trial.vessel, trial_id=f"k{k}", frame=frame)
+        trace_write.write_trace(tmp_path / f"{k}.rrd", vessel=trial.vessel, trial_id=f"k{k}", frame=frame)
     assert _native_threads() - before <= 5
 
 
@@ -432,11 +432,11 @@ def test_memory_does_not_grow_with_traces_written(tmp_path, trial):
     frame["timestamp"] = pd.Timestamp("2026-03-02", tz="UTC") + pd.to_timedelta(frame["t"], unit="s")
     sims = {"m": frame["heading_deg"].to_numpy()}
     for k in range(5):  # warm-up: allocator pools, imports
-        traces.write_trace(tmp_path / f"w{k}.rrd", vessel=trial.vessel, trial_id=f"w{k}", frame=frame,
+        trace_write.write_trace(tmp_path / f"w{k}.rrd", vessel=trial.vessel, trial_id=f"w{k}", frame=frame,
                            simulations=sims)
     before = rss_mb()
     for k in range(30):
-        traces.write_trace(tmp_path / f"{k}.rrd", vessel=trial.vessel, trial_id=f"k{k}", frame=frame,
+        trace_write.write_trace(tmp_path / f"{k}.rrd", vessel=trial.vessel, trial_id=f"k{k}", frame=frame,
                            simulations=sims)
     grown = rss_mb() - before
     size = (tmp_path / "0.rrd").stat().st_size / 1e6

@@ -23,8 +23,8 @@ import pytest
 from helpers import SHARED_NAMES, broken_migration, shared_name_archive, snapshot, write_shared_vessel
 
 from seatrial.cli import app
-from seatrial.common import names
-from seatrial.report import traces
+from seatrial.common import names, resources
+from seatrial.report import trace_write
 from seatrial.run import driver, scan
 from seatrial.store import checks, db
 
@@ -171,7 +171,7 @@ def test_a_duplicate_name_added_later_before_or_after_replaces_nothing(tmp_path)
     from rerun.chunk import RrdReader
 
     rec_ids = [RrdReader(str(out / p)).recordings()[0].recording_id for p in tr.trace_path]
-    assert rec_ids == [traces.recording_id(v, "zz10s") for v in tr.vessel_id] and len(set(rec_ids)) == 3
+    assert rec_ids == [trace_write.recording_id(v, "zz10s") for v in tr.vessel_id] and len(set(rec_ids)) == 3
     from typer.testing import CliRunner
 
     r = CliRunner().invoke(app, ["show", "z-ship", "zz10s", "--out", str(out), "--print"])
@@ -357,7 +357,7 @@ def test_a_version_1_database_migrates_to_pair_keys(tmp_path):
 def test_a_failed_migration_leaves_the_version_1_database_untouched(tmp_path, monkeypatch):
     path = tmp_path / "fleet.duckdb"
     _v1_database(path)
-    bad = broken_migration(db.SQL_DIR, tmp_path / "sql", 1)
+    bad = broken_migration(resources.SQL_DIR, tmp_path / "sql", 1)
     with pytest.raises(duckdb.CatalogException):
         db.open_database(path, sql_dir=bad)
     con = duckdb.connect(str(path))

@@ -12,6 +12,7 @@ import shutil
 
 import pytest
 
+from seatrial.report import trace_write
 from seatrial.report.traces import TRACE_FLAGGED
 from seatrial.run import driver
 from seatrial.run.jobs import VesselJob, VesselTrial
@@ -117,7 +118,6 @@ def test_a_failing_vessel_step_is_a_warning_and_the_others_run(sample_run, tmp_p
     import seatrial.criterion as criterion
     import seatrial.gaps as gaps
     from seatrial.common.errors import OutputWriteError
-    from seatrial.report import traces
 
     src, _ = sample_run
     jobs, *_ = _vessel_jobs(src)
@@ -135,8 +135,8 @@ def test_a_failing_vessel_step_is_a_warning_and_the_others_run(sample_run, tmp_p
     monkeypatch.setattr(criterion, "vessel_criterion", fail(RuntimeError("no criterion")))
     monkeypatch.setattr(gaps, "vessel_gaps", fail(ValueError("no gaps")))
     first = job.trials[0].trial_id
-    real_write = traces.write_trace
-    monkeypatch.setattr(traces, "write_trace", lambda path, **kw: (
+    real_write = trace_write.write_trace
+    monkeypatch.setattr(trace_write, "write_trace", lambda path, **kw: (
         fail(RuntimeError("no trace"))() if first in str(path) else real_write(path, **kw)))
     res = process_vessel(job)
     assert res.warnings[:2] == ["criterion failed: RuntimeError: no criterion", "model gaps failed: ValueError: no gaps"]
@@ -145,6 +145,6 @@ def test_a_failing_vessel_step_is_a_warning_and_the_others_run(sample_run, tmp_p
     assert sorted(res.traces) == sorted(t.trial_id for t in job.trials[1:])
     assert set(res.timings) == {"vessel_criterion", "gaps", "traces"} and all(v >= 0 for v in res.timings.values())
 
-    monkeypatch.setattr(traces, "write_trace", fail(OutputWriteError("disk full")))
+    monkeypatch.setattr(trace_write, "write_trace", fail(OutputWriteError("disk full")))
     with pytest.raises(OutputWriteError, match="disk full"):
         process_vessel(job)

@@ -14,6 +14,7 @@ import pytest
 from seatrial import criterion as cr
 from seatrial.common.errors import VesselConfigError
 from seatrial.physics import hasegawa as hg
+from seatrial.physics import units
 from seatrial.vessel import parse_vessel
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -22,7 +23,7 @@ ROOT = Path(__file__).resolve().parents[2]
 MODEL_A_SHIP = {
     "id": "cargo-a", "name": "Hasegawa model A at 150 m", "hull_form": "cargo",
     "lpp_m": 150.0, "beam_m": 0.571 * 37.5, "draught_m": 0.229 * 37.5, "block_coefficient": 0.700,
-    "speed_kn": 0.200 * math.sqrt(hg.G_ACC * 150.0) / (1852 / 3600), "rudder_area_m2": 150 * 0.229 * 37.5 / 60,
+    "speed_kn": 0.200 * math.sqrt(units.G * 150.0) / (1852 / 3600), "rudder_area_m2": 150 * 0.229 * 37.5 / 60,
     "rudder_aspect_ratio": 2.17, "wake_fraction": 0.335,
     "rudder_epsilon": 0.868, "rudder_kappa": 0.675, "propeller_kt_over_j2": 0.209 / 0.741 ** 2,
     "resistance": {"model_r_uu": 0.796e-3, "model_lpp_m": 4.0},

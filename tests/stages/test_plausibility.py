@@ -10,7 +10,8 @@ from __future__ import annotations
 import pytest
 
 from seatrial import plausibility as pl
-from seatrial.physics.speed import KNOT_MPS, unit_mismatch
+from seatrial.physics.speed import unit_mismatch
+from seatrial.physics.units import KNOT as KNOT_MPS
 
 
 def _row(method, K, T, status="ok"):

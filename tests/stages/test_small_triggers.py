@@ -31,7 +31,7 @@ from seatrial.cli import app
 from seatrial.ingest import ingest_file
 from seatrial.physics.imo import STEERING_RATE_DEG_S, zigzag_label
 from seatrial.physics.zigzag import LinearNomoto
-from seatrial.report import traces
+from seatrial.report import trace_doc, traces
 from seatrial.sim import simulate as sim
 from seatrial.sim.mmg_trials import mmg_zigzag_record, record_frame
 from seatrial.sim.rawwriters import write_nmea_iso, write_nmea_tag, write_vessel_toml
@@ -295,5 +295,5 @@ def test_trace_says_rudder_over_trigger(small_trigger_run):
     assert imo and all(t.startswith("IMO MSC.137(76) 10/5 zigzag") for t in imo)
     (doc,) = data["properties"]["text"]
     assert "| zigzag | 10/5 |" in doc and "| trigger_nominal_deg | 5 |" in doc
-    assert f"| trigger_measured_deg | {traces._fmt(measured)} |" in doc
+    assert f"| trigger_measured_deg | {trace_doc.fmt_value(measured)} |" in doc
     assert "10/10" not in doc

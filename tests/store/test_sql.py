@@ -12,9 +12,10 @@ from pathlib import Path
 import duckdb
 import pytest
 
+from seatrial.common import resources
 from seatrial.store import checks, db, queries
 
-SQL_DIR = db.SQL_DIR
+SQL_DIR = resources.SQL_DIR
 VIEW_NAMES = ("vessel_summary", "hull_form_comparison", "trial_outliers")
 OWN_QUERIES = ("compare_hull_forms", "imo_failures", "vessel_history", "rejected_files", "kt_methods")
 CHECK_NAMES = sorted(p.stem for p in checks.check_files())

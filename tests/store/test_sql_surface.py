@@ -25,10 +25,11 @@ from helpers import broken_migration
 from typer.testing import CliRunner
 
 from seatrial.cli import app
+from seatrial.common import resources
 from seatrial.store import checks, db, queries, schema_doc
 
 REPO = Path(__file__).resolve().parents[2]
-SQL_DIR = db.SQL_DIR
+SQL_DIR = resources.SQL_DIR
 V2_SCHEMA = Path(__file__).resolve().parents[1] / "data" / "schema_v2.sql"
 
 # sample_trials/README.md "Vessels and true parameters": K', T' [-]; sidecar dates (sample_trials/*/*.toml)
@@ -259,7 +260,7 @@ def test_a_version_2_database_migrates_to_3(tmp_path):
 def test_a_failed_migration_leaves_the_version_2_database_untouched(tmp_path):
     path = tmp_path / "fleet.duckdb"
     _v2_database(path)
-    bad = broken_migration(db.SQL_DIR, tmp_path / "sql", 2)
+    bad = broken_migration(resources.SQL_DIR, tmp_path / "sql", 2)
     with pytest.raises(duckdb.CatalogException):
         db.open_database(path, sql_dir=bad)
     con = duckdb.connect(str(path))

@@ -22,7 +22,8 @@ import math
 import numpy as np
 
 from seatrial.physics import effects as fx
-from seatrial.physics.gap_fit import Fit, Trial, profile_interval
+from seatrial.physics.gap_fit import profile_interval
+from seatrial.physics.gap_model import Fit, Trial
 
 Z95 = 1.96
 PROFILE_REL_SE = 0.2  # the Hessian's interval is checked against the profile above this relative se

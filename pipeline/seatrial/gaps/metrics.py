@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from seatrial.physics.gap_fit import Fit, Trial
+from seatrial.physics.gap_model import Fit, Trial
 
 
 def half_cycle_metrics(tr: Trial, psi_model: np.ndarray) -> list[dict]:

@@ -19,7 +19,8 @@ import numpy as np
 from seatrial.gaps import causes
 from seatrial.gaps.estimates import ridge
 from seatrial.gaps.search import BIC_THRESHOLD, TIE_BIC, SearchStep
-from seatrial.physics.gap_fit import ALPHA_R2_BOUNDS, MIN_RSS_REDUCTION, Trial
+from seatrial.physics.gap_fit import ALPHA_R2_BOUNDS, MIN_RSS_REDUCTION
+from seatrial.physics.gap_model import Trial
 
 #: printed to 4 significant digits (K, T and their combinations; effect parameters by their se)
 _FOUR_DIGITS = ("K", "T", "K/T", "1/T", "alpha/T")

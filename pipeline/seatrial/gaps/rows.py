@@ -15,7 +15,7 @@ import numpy as np
 from seatrial.gaps.estimates import COMBINATIONS, Z95, estimates, identified
 from seatrial.gaps.metrics import rms_all
 from seatrial.physics import effects as fx
-from seatrial.physics.gap_fit import Fit, Trial
+from seatrial.physics.gap_model import Fit, Trial
 
 if TYPE_CHECKING:
     from seatrial.gaps.prepare import VesselTrials

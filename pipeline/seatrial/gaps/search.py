@@ -20,9 +20,6 @@ from seatrial.gaps.rows import param_json, trial_params
 from seatrial.physics import effects as fx
 from seatrial.physics.gap_fit import (
     MIN_RSS_REDUCTION,
-    Fit,
-    Spec,
-    Trial,
     base_start,
     evaluate,
     fit_model,
@@ -31,6 +28,7 @@ from seatrial.physics.gap_fit import (
     start_for,
     whiten,
 )
+from seatrial.physics.gap_model import Fit, Spec, Trial
 
 BIC_THRESHOLD = -10.0
 MAX_STEPS = 4

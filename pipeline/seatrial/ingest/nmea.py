@@ -71,12 +71,11 @@ import numpy as np
 
 from seatrial.ingest import wind
 from seatrial.ingest.nmea_common import block_lines, line_blocks
-from seatrial.ingest.nmea_decode import (  # noqa: F401  (parse_decimal re-exported)
+from seatrial.ingest.nmea_decode import (
     POW10_F,
     days_from_civil,
     ddmm_to_deg,
     hms_to_s,
-    parse_decimal,
 )
 from seatrial.ingest.nmea_general import general_lines, with_general
 from seatrial.ingest.nmea_lines import CompactLines, Lines, SentenceTable

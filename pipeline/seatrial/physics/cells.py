@@ -18,13 +18,13 @@ import numpy as np
 from scipy.signal import lfilter
 
 #: The compiled recurrences (:mod:`seatrial.physics._cells_fast`): None until the first call of a
-#: core (:func:`_kernels`), then the module, or False when numba is not there, cannot compile, or
+#: core (:func:`compiled_kernels`), then the module, or False when numba is not there, cannot compile, or
 #: ``SEATRIAL_CELLS_NUMPY=1`` is set (the NumPy path below, the same numbers bit for bit).
 _FAST = None
 COMPILED_ERROR: str | None = None
 
 
-def _kernels():
+def compiled_kernels():
     """The compiled kernels module, or None for the NumPy path (loaded once per process)."""
     global _FAST, COMPILED_ERROR
     if _FAST is None:
@@ -45,7 +45,7 @@ def _use(compiled: bool | None):
     """The kernels for ``compiled`` (None: when available; False: never; True: required)."""
     if compiled is False:
         return None
-    k = _kernels()
+    k = compiled_kernels()
     if k is None and compiled:
         raise RuntimeError(f"the compiled cell cores are not available: {COMPILED_ERROR}")
     return k

@@ -64,30 +64,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from seatrial.physics.cells import (  # noqa: F401 - re-exported: the fit's cores
-    cell_average,
-    cumulative_integral,
-    etd_cells,
+from seatrial.physics.cells import (
     second_order_split,
-    simulate_cells,
-    simulate_cells_second_order,
 )
-from seatrial.physics.nomoto import _check_uniform, simulate_heading
-from seatrial.physics.plants import (  # noqa: F401 - re-exported: the closed-loop plants
-    CourseUnstablePlant,
-    DeadTimePlant,
-    DelayedInputPlant,
-    DisturbedPlant,
-    HeadingDriftPlant,
-    NeutralRudderPlant,
-    NorrbinPlant,
-    OutputDisturbancePlant,
-    SecondOrderPlant,
-    SpeedLossPlant,
-    WaveYawPlant,
-    make_plant,
-    spiral_loop_half_width,
-)
+from seatrial.physics.nomoto import check_uniform, simulate_heading
 
 # --------------------------------------------------------------------------------------
 # Descriptions
@@ -389,7 +369,7 @@ def simulate_norrbin(t: np.ndarray, rudder_deg: np.ndarray, K: float, T: float, 
     Norrbin (1963); Fossen (2011) §7.2. Fixed-step RK4 on the sample grid,
     rudder (and speed) linear between samples, sub-steps when h exceeds T_eff/10.
     """
-    h = _check_uniform(t)
+    h = check_uniform(t)
     u = np.asarray(rudder_deg, dtype=float) - delta_r_deg
     if speed_mps is not None and exponent != 0.0:
         if speed_ref_mps is None:

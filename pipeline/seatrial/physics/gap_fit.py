@@ -26,15 +26,12 @@ from scipy.optimize import least_squares
 from scipy.signal import lfilter
 
 from seatrial.physics import effects as fx
-from seatrial.physics.gap_model import (  # noqa: F401 - re-exported: the problem of the fit
-    DR_SPAN_REL,
-    LIN_CACHE,
-    MAX_SUBSTEPS,
+from seatrial.physics.gap_model import (
     Fit,
     Problem,
     Spec,
     Trial,
-    _row,
+    trial_row,
 )
 
 # least_squares' ``workers`` map (scipy >= 1.16; pyproject allows 1.13): without it every
@@ -209,7 +206,7 @@ def whiten(resid: list[np.ndarray], q: float) -> tuple[float, float]:
 def _coarse_factor(spec: Spec, trials: list[Trial], x0: dict, h: float) -> int:
     """Cells of the fine grid merged into one cell of the coarse fit grid of the integrator cores.
 
-    The integrator cores (Norrbin, speed loss, fx.etd_cells) are a Python loop over cells, so their cost
+    The integrator cores (Norrbin, speed loss, cells.etd_cells) are a Python loop over cells, so their cost
     is the number of cells. A cell of at most T/15 (and at most COARSE_MAX_S) loses
     nothing the fit can see: the cell means keep the rudder integral exact and the
     yaw rate changes by less than 7 % of its transient within a cell.
@@ -343,7 +340,7 @@ def fit_model(spec: Spec, trials: list[Trial], x0: dict, scale: dict, h: float, 
     for i, B in enumerate(res["B"]):
         A[offs[i]:offs[i + 1], lin_idx[i]] = B
         if res["gcol"] is not None:
-            A[offs[i]:offs[i + 1], -1] = _row(res["gcol"], i, prob.sizes[i])
+            A[offs[i]:offs[i + 1], -1] = trial_row(res["gcol"], i, prob.sizes[i])
     se_lin = np.sqrt(np.clip(np.diag(np.linalg.pinv(A.T @ A)), 0, None) * s2 * infl)
     # assemble x = vessel params, then r0 per trial (the reporting layout)
     p_th: dict[str, float] = dict(zip(prob.tnames, th))

@@ -22,7 +22,7 @@ from seatrial.physics import effects as fx
 # the compiled cell cores (seatrial.physics._cells_fast: numba compiles or loads them from its cache
 # here, once per process; the executor's workers import the stages at start, so no vessel pays for
 # it). Without numba, or with SEATRIAL_CELLS_NUMPY=1, the NumPy cores run: the same numbers.
-_cells._kernels()
+_cells.compiled_kernels()
 
 MAX_SUBSTEPS = 16  # integrator sub-steps per fit cell (bounds the cost of a very stiff cubic)
 LIN_CACHE = 4  # last residuals of the linear core kept for its finite-difference K copies (fd_map)
@@ -85,7 +85,7 @@ class Spec:
     @property
     def core(self) -> str:
         if "nonlinear_damping" in self.effects or "course_instability" in self.effects:
-            return "cubic"  # exponential integrator (fx.etd_cells), nonlinear in r0 and delta_r
+            return "cubic"  # exponential integrator (cells.etd_cells), nonlinear in r0 and delta_r
         if "speed_loss" in self.effects:
             return "ltv"  # exponential integrator, linear time-varying
         return "lti"  # exact cell-constant (zero-order hold of cell means)
@@ -130,7 +130,7 @@ class Fit:
         return dict(zip(self.names, self.x[:len(self.names)]))
 
 
-def _row(col: np.ndarray, i: int, n: int) -> np.ndarray:
+def trial_row(col: np.ndarray, i: int, n: int) -> np.ndarray:
     """Trial i's first n values of a column: shared by all trials (1-D) or per trial (2-D)."""
     return col[:n] if col.ndim == 1 else col[i, :n]
 
@@ -198,10 +198,10 @@ class Problem:
         U = self._tau_cache.get(tau)
         if U is None:
             if self._cum is None:  # the rudder's running integral: the same for every delay
-                self._cum = [fx.cumulative_integral(tr.t_raw, tr.rudder_raw) for tr in self.trials]
+                self._cum = [_cells.cumulative_integral(tr.t_raw, tr.rudder_raw) for tr in self.trials]
             U = np.zeros((self.N, self.m - 1))
             for i, tr in enumerate(self.trials):
-                U[i, :tr.n - 1] = fx.cell_average(tr.t, tr.t_raw, tr.rudder_raw, tau, cum=self._cum[i])
+                U[i, :tr.n - 1] = _cells.cell_average(tr.t, tr.t_raw, tr.rudder_raw, tau, cum=self._cum[i])
             if len(self._tau_cache) > 64:
                 self._tau_cache.clear()
             self._tau_cache[tau] = U
@@ -218,7 +218,7 @@ class Problem:
         return self._lti_cache[1], self._lti_cache[2]
 
     def _n_sub(self, K, T, alpha) -> int:
-        """Sub-steps per cell of the exponential integrator (fx.etd_cells).
+        """Sub-steps per cell of the exponential integrator (cells.etd_cells).
 
         Its linear part is exact, so only the cubic's stiffness counts: the local
         rate 3 alpha r^2 / T. ETDRK2's heading error grows with the square of the
@@ -254,9 +254,9 @@ class Problem:
                 X, cs = self._lti_input(float(p.get("tau_s", 0.0)), float(p.get("wind_gain_deg", 0.0)))
                 K, T = p["K"], p["T"]
                 if "T2_s" in p:
-                    psi, _ = fx.simulate_cells_second_order(self.h, X, K, T, p["T2_s"], p["T3_s"], r0, cs)
+                    psi, _ = _cells.simulate_cells_second_order(self.h, X, K, T, p["T2_s"], p["T3_s"], r0, cs)
                 else:
-                    psi, _ = fx.simulate_cells(self.h, X, K, T, r0, cs)
+                    psi, _ = _cells.simulate_cells(self.h, X, K, T, r0, cs)
                 out.append((psi[:self.N], psi[self.N] if self.shared_dr else None, psi[self.N + 1]))
             return out
         if core == "ltv":
@@ -274,7 +274,7 @@ class Problem:
             if "speed_loss" in self.spec.effects:
                 g.append(self.S ** p["exponent"])
         K, T, al = np.concatenate(Ks), np.concatenate(Ts), np.concatenate(als)
-        psi, _ = fx.etd_cells(self.h, np.concatenate(rows_u), K, T, al, np.concatenate(rows_r0),
+        psi, _ = _cells.etd_cells(self.h, np.concatenate(rows_u), K, T, al, np.concatenate(rows_r0),
                               np.concatenate(g) if g else None, self._n_sub(np.abs(K), np.abs(T), np.abs(al)))
         return [(psi[c * self.N:(c + 1) * self.N], None, None) for c in range(len(P))]
 
@@ -289,7 +289,7 @@ class Problem:
             K.append(np.full(3 * N, p["K"])); T.append(np.full(3 * N, p["T"]))
         r0 = np.tile(np.concatenate([np.zeros(2 * N), np.ones(N)]), len(P))
         K = np.concatenate(K); T = np.concatenate(T)
-        psi, _ = fx.etd_cells(self.h, np.concatenate(rows_u), K, T, np.zeros(K.size), r0,
+        psi, _ = _cells.etd_cells(self.h, np.concatenate(rows_u), K, T, np.zeros(K.size), r0,
                               np.concatenate(g), self._n_sub(K, T, np.zeros(1)))
         out = []
         for c in range(len(P)):

@@ -62,8 +62,6 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from seatrial.physics.units import KNOT  # noqa: F401  (mmg.KNOT: tests/physics/test_mmg.py converts the design speed)
-
 DESIGN_SPEED_KN = 15.5  # KVLCC2 design speed (Y&Y Table 1; SIMMAN 2008)
 
 

@@ -25,7 +25,7 @@ import numpy as np
 from scipy.signal import lfilter
 
 
-def _check_uniform(t: np.ndarray) -> float:
+def check_uniform(t: np.ndarray) -> float:
     t = np.asarray(t, dtype=float)
     if t.ndim != 1 or t.size < 2:
         raise ValueError("Parameter `t`: need a 1-D array of at least 2 samples")
@@ -106,7 +106,7 @@ def simulate_heading(t: np.ndarray, rudder_deg: np.ndarray, K: float, T: float,
     """
     if not (T > 0):
         raise ValueError(f"Parameter `T`: must be > 0, got {T}")
-    h = _check_uniform(t)
+    h = check_uniform(t)
     u = np.asarray(rudder_deg, dtype=float) - delta_r_deg
     a, b0, b1 = foh_coefficients(h, K, T)
     # w[k] = r[k] - b1 u[k] obeys w[k+1] = a w[k] + (a b1 + b0) u[k]

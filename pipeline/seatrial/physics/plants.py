@@ -17,7 +17,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from seatrial.physics.cells import second_order_split
-from seatrial.physics.nomoto import _check_uniform, simulate_heading
+from seatrial.physics.nomoto import check_uniform, simulate_heading
 from seatrial.physics.zigzag import LinearNomoto
 
 
@@ -31,7 +31,7 @@ class Plant(Protocol):
 
 
 def _substep_grid(t: np.ndarray, h_max: float) -> tuple[int, float]:
-    h = _check_uniform(t)
+    h = check_uniform(t)
     return max(1, int(math.ceil(h / h_max - 1e-9))), h
 
 

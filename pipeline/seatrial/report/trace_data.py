@@ -64,7 +64,7 @@ IMO_KEYS = ("rudder_nominal_deg", "trigger_nominal_deg", "imo_first_limit_deg", 
 
 
 def imo_of(detection, characteristics=None) -> dict | None:
-    """The IMO check of a zigzag trial for ``traces.write_trace(imo=...)``: the stored
+    """The IMO check of a zigzag trial for ``trace_write.write_trace(imo=...)``: the stored
     ``zigzag_characteristics`` row when given, else the detection's; None for other records."""
     char = characteristics if characteristics is not None else getattr(detection, "characteristics", None)
     if not char or getattr(detection, "kind", "zigzag") != "zigzag":
@@ -94,7 +94,7 @@ def speed_properties(vessel, detection, kt_rows) -> dict:
 
 def trace_inputs(vessel, trial_id, frame, detection, kt_rows, gap_report, flags,
                  characteristics=None) -> dict:
-    """Keyword arguments of ``traces.write_trace`` for one trial. ``characteristics``: the
+    """Keyword arguments of ``trace_write.write_trace`` for one trial. ``characteristics``: the
     stored zigzag_characteristics row (IMO limits and verdict), else the detection's."""
     sims = model_headings(frame, kt_rows)
     gap_sims = (getattr(gap_report, "simulations", None) or {}).get(trial_id) if gap_report else None

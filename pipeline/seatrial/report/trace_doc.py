@@ -14,19 +14,19 @@ import numpy as np
 from seatrial.physics.imo import zigzag_label
 
 
-def _fmt(v) -> str:
+def fmt_value(v) -> str:
     if v is None:
         return "—"
     if isinstance(v, float):
         return "—" if not math.isfinite(v) else f"{v:.6g}"
     if dataclasses.is_dataclass(v) and not isinstance(v, type):
         parts = {k: x for k, x in dataclasses.asdict(v).items() if x is not None}
-        return ", ".join(f"{k}={_fmt(x)}" for k, x in parts.items()) or "—"
+        return ", ".join(f"{k}={fmt_value(x)}" for k, x in parts.items()) or "—"
     return str(v).replace("|", "\\|").replace("\n", " ")
 
 
 def _kv_table(items: Iterable[tuple[str, Any]]) -> list[str]:
-    return _kv_lines((k, _fmt(v)) for k, v in items)
+    return _kv_lines((k, fmt_value(v)) for k, v in items)
 
 
 def _kv_lines(formatted: Iterable[tuple[str, str]]) -> list[str]:
@@ -37,7 +37,7 @@ def _kv_lines(formatted: Iterable[tuple[str, str]]) -> list[str]:
 
 def _rows_table(rows: Sequence[Mapping[str, Any]], columns: list[str]) -> list[str]:
     lines = ["| " + " | ".join(columns) + " |", "|" + " --- |" * len(columns)]
-    lines += ["| " + " | ".join(_fmt(r.get(c)) for c in columns) + " |" for r in rows]
+    lines += ["| " + " | ".join(fmt_value(r.get(c)) for c in columns) + " |" for r in rows]
     return lines
 
 
@@ -58,7 +58,7 @@ def properties_markdown(vessel, trial_id, frame, detection, kt_rows, sims, gap, 
     trial_items += list((properties or {}).items())
     md += _kv_table(trial_items) + [""]
     md += ["## Vessel", ""]
-    md += _kv_lines((k, f) for k, v in vessel_items if (f := _fmt(v)) not in ("—", "", "{}")) + [""]
+    md += _kv_lines((k, f) for k, v in vessel_items if (f := fmt_value(v)) not in ("—", "", "{}")) + [""]
     if detection is not None:
         md += ["## Detection", ""]
         label = zigzag_label(getattr(detection, "rudder_nominal_deg", None),
@@ -74,7 +74,7 @@ def properties_markdown(vessel, trial_id, frame, detection, kt_rows, sims, gap, 
             md += ["### Periods", ""] + _rows_table(periods, cols) + [""]
         warns = list(getattr(detection, "warnings", None) or [])
         if warns:
-            md += ["### Warnings", ""] + [f"- {_fmt(w)}" for w in warns] + [""]
+            md += ["### Warnings", ""] + [f"- {fmt_value(w)}" for w in warns] + [""]
     if kt_rows:
         cols = ["method", "K", "T", "delta_r", "status"]
         if any(r.get("reason") for r in kt_rows):

@@ -72,18 +72,10 @@ import numpy as np
 from seatrial.common.atomic import atomic_write
 from seatrial.common.names import id_component
 from seatrial.common.storage import is_url, join, write_atomic
-from seatrial.report.trace_doc import _fmt  # noqa: F401 - the document's number format, used by tests
-from seatrial.report.trace_write import (  # noqa: F401 - the writing half of this module's API
+from seatrial.report.trace_write import (
     APPLICATION_ID,
-    CURVE_HZ,
-    MAP_POSITIONS_HZ,
     TIMELINE,
     UTC_TIMELINE,
-    curve_rows,
-    imo_limit_lines,
-    imo_verdict_text,
-    recording_id,
-    write_trace,
 )
 
 # `--traces` of `seatrial run` / `seatrial gaps` (``should_trace``): no trace, traces of the

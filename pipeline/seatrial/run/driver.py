@@ -63,13 +63,13 @@ from seatrial.run.outcome import (  # noqa: F401  (EXIT_*, RunInterrupted, TEST_
     EXIT_USAGE,
     TEST_KILL_ENV,
     RunInterrupted,
-    _kill_hook,
-    _record_run,
-    _sigterm_raises,
-    _test_kill_point,
-    _test_worker_point,
-    _utc_now,
+    kill_hook,
+    kill_point,
+    record_run,
     run_exit_code,
+    sigterm_raises,
+    utc_now,
+    worker_point,
 )
 from seatrial.run.scan import ArchiveEntry, ArchiveError, bytes_or_empty, io_reason, scan_archive
 from seatrial.run.worker import process_trials, process_vessel
@@ -130,9 +130,9 @@ def run(opts: RunOptions) -> RunSummary:
     archive: Path | str = opts.archive.rstrip("/") if storage.is_url(opts.archive) else Path(opts.archive)
     out = Path(opts.out)
     summary = RunSummary(archive=str(archive), out=str(out), run_id=uuid.uuid4().hex,
-                         started_at=_utc_now())
-    opts = dataclasses.replace(opts, progress=_kill_hook(opts.progress))
-    with _sigterm_raises() as term:
+                         started_at=utc_now())
+    opts = dataclasses.replace(opts, progress=kill_hook(opts.progress))
+    with sigterm_raises() as term:
         if isinstance(archive, Path):  # a folder, not a URL
             check_output_folder(archive, out)
         entries = _scan(archive, out, opts)
@@ -145,15 +145,15 @@ def run(opts: RunOptions) -> RunSummary:
             raise as_write_error(exc, out) or exc from None
         with RunLock(out) as lock:
             summary.stale_lock_recovered = lock.recovered_stale
-            _test_kill_point("locked")
+            kill_point("locked")
             with db.open_for_writing(out / DB_NAME, fresh=opts.rebuild) as con:
-                _test_kill_point("opened")
+                kill_point("opened")
                 from seatrial.report import run_digest
 
                 before = run_digest.snapshot(con)
                 try:
                     _run_locked(con, entries, archive, out, opts, summary)
-                    _test_kill_point("analysed")
+                    kill_point("analysed")
                     _check_and_count(con, opts, summary)
                     _digest(con, before, summary)
                 except BaseException as exc:
@@ -162,12 +162,12 @@ def run(opts: RunOptions) -> RunSummary:
                     summary.error = (str(failure) if isinstance(failure, SeatrialError)
                                      else "interrupted by SIGINT (Ctrl-C)" if isinstance(failure, KeyboardInterrupt)
                                      else f"internal error: {type(failure).__name__}")
-                    _record_run(con, summary, after_error=True)
+                    record_run(con, summary, after_error=True)
                     if failure is exc:
                         raise
                     raise failure from exc
-                _record_run(con, summary)
-            _test_kill_point("replaced")
+                record_run(con, summary)
+            kill_point("replaced")
             if opts.report:
                 t_report = time.perf_counter()
                 summary.report_path = _write_fleet_report(out, summary)
@@ -179,7 +179,7 @@ def run(opts: RunOptions) -> RunSummary:
              extra={"run_id": summary.run_id, "ingested": summary.ingested, "rejected": summary.rejected,
                     "unchanged": summary.unchanged, "missing": summary.missing,
                     "exit_code": summary.exit_code, "seconds": round(summary.timings["total"], 3)})
-    _test_kill_point("reported")
+    kill_point("reported")
     write_text_atomic(out / SUMMARY_NAME, json.dumps(summary.to_json(), indent=1, default=str))
     return summary
 
@@ -215,7 +215,7 @@ def _run_failure(exc: BaseException, sigterm: bool, out: Path) -> BaseException:
                               "the next run goes on from there")
     if isinstance(exc, duckdb.Error) and ("Corrupt" in str(exc) or "checksum" in str(exc)):
         return db.DatabaseError(f"{Path(out) / DB_NAME}: the database is damaged ({str(exc).splitlines()[0]})"
-                                f"{db._recovery_hint(Path(out) / DB_NAME)}")
+                                f"{db.recovery_hint(Path(out) / DB_NAME)}")
     return as_write_error(exc, Path(out) / DB_NAME) or exc
 
 
@@ -656,7 +656,7 @@ def process_trial_batch(batch: list[TrialJob]) -> list[TrialResult]:
     as it streams and ingested from those bytes (``_fetch_job``), the next trial's object
     read by a thread while this one is analysed (the request's latency hidden behind the
     work; at most two objects of a batch in memory)."""
-    _test_worker_point("trials", [j.rel_path for j in batch])
+    worker_point("trials", [j.rel_path for j in batch])
     with _numpy_warnings_logged():
         if any(storage.is_url(j.path) for j in batch):
             from concurrent.futures import ThreadPoolExecutor
@@ -710,7 +710,7 @@ def process_vessel_checked(job: VesselJob) -> VesselResult:
     (``VesselResult.damaged``, then ``trials.normalized_problem`` and the data check
     normalized_files_intact: the vessel's results are incomplete, exit 4) and the next run
     rebuilds the file from its source. Never a silent fit on fewer trials."""
-    _test_worker_point("vessels", [job.vessel.id])
+    worker_point("vessels", [job.vessel.id])
     damaged = {}
     if (job.run_gaps or job.trace_policy != TRACE_NONE) and not storage.is_url(job.out_dir):
         for t in job.trials:

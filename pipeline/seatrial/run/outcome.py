@@ -47,13 +47,13 @@ def run_exit_code(summary: RunSummary, strict: bool) -> int:
     return EXIT_OK
 
 
-def _utc_now() -> str:
+def utc_now() -> str:
     return datetime.now(timezone.utc).isoformat(timespec="microseconds")
 
 
-def _record_run(con, summary: RunSummary, after_error: bool = False) -> None:
+def record_run(con, summary: RunSummary, after_error: bool = False) -> None:
     """One row of the ``runs`` table (sql/schema/070_runs.sql) for this run."""
-    summary.finished_at = _utc_now()
+    summary.finished_at = utc_now()
     row = {"run_id": summary.run_id, "started_at": summary.started_at, "finished_at": summary.finished_at,
            "seatrial_version": __version__, "archive": summary.archive,
            "files_seen": summary.files_seen, "files_unchanged": summary.unchanged,
@@ -78,7 +78,7 @@ class _SigtermFlag:
 
 
 @contextlib.contextmanager
-def _sigterm_raises():
+def sigterm_raises():
     """While the run is going, SIGTERM raises RunInterrupted in the main thread (once: a
     second SIGTERM during the clean-up is only noted), so the executor, the database and
     the lock are left through their normal exits. Outside the main thread signals cannot
@@ -119,7 +119,7 @@ TEST_KILL_ENV = "SEATRIAL_TEST_KILL_AT"
 TEST_FILL_ENV = "SEATRIAL_TEST_FILL_AT"
 
 
-def _test_kill_point(point: str, n: int = 1) -> None:
+def kill_point(point: str, n: int = 1) -> None:
     fill = os.environ.get(TEST_FILL_ENV)
     if fill:
         fpoint, fn, target = fill.split(":", 2)
@@ -146,7 +146,7 @@ def _fill_disk(target: str) -> None:
                     break
 
 
-def _kill_hook(progress):
+def kill_hook(progress):
     """Wrap the progress callback (called after each commit of trial or of vessel results)
     with the test kill points; the callback itself is unchanged."""
     if not (os.environ.get(TEST_KILL_ENV) or os.environ.get(TEST_FILL_ENV)):
@@ -157,7 +157,7 @@ def _kill_hook(progress):
         calls[kind] += 1
         if progress:
             progress(kind, done, total)
-        _test_kill_point(kind, calls[kind])
+        kill_point(kind, calls[kind])
 
     return wrapped
 
@@ -183,7 +183,7 @@ def _claim(path: str) -> bool:
     return True
 
 
-def _test_worker_point(kind: str, paths: list[str]) -> None:
+def worker_point(kind: str, paths: list[str]) -> None:
     _batches_run[kind] += 1
     sleep = os.environ.get(TEST_WORKER_SLEEP_ENV)
     if sleep and kind == "trials":

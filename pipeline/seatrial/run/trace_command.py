@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from seatrial.common.errors import SeatrialError
-from seatrial.report import traces
+from seatrial.report import trace_write, traces
 from seatrial.report.trace_data import trace_inputs
 from seatrial.run.lock import RunLock
 from seatrial.run.worker import stored_detection
@@ -68,7 +68,7 @@ def make_trace(out_dir, trial_id: str, vessel_id: str | None = None) -> tuple[Pa
         flags = {"imo_pass": None if char is None else char.get("imo_pass"),
                  "warnings": [w for w in (trow.get("warnings") or "").split("; ") if w] + ([note] if note else [])}
         kwargs = trace_inputs(vessel, trial_id, frame, det, kt_rows, None, flags, characteristics=char)
-        path = traces.write_trace(traces.trace_path(out_dir, vessel_id, trial_id), **kwargs)
+        path = trace_write.write_trace(traces.trace_path(out_dir, vessel_id, trial_id), **kwargs)
         traces.write_blueprint(out_dir / "traces")
         con.execute("UPDATE trials SET trace_path = ? WHERE vessel_id = ? AND trial_id = ?",
                     [str(path.relative_to(out_dir)), vessel_id, trial_id])

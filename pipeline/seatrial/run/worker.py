@@ -30,8 +30,9 @@ from seatrial.common import storage
 from seatrial.common.atomic import sha256_file
 from seatrial.common.errors import OutputWriteError, SeatrialError, TrialDataError
 from seatrial.common.names import id_component
+from seatrial.report import trace_write
 from seatrial.report.traces import TRACE_NONE
-from seatrial.run.jobs import OUTPUT_LAYOUT, TrialJob, TrialResult, VesselJob, VesselResult  # noqa: F401
+from seatrial.run.jobs import TrialJob, TrialResult, VesselJob, VesselResult
 from seatrial.vessel import TrialMeta, Vessel
 
 ID_COLUMNS = ("vessel_id", "trial_id")
@@ -492,9 +493,9 @@ def _vessel_traces(job: VesselJob, frames: dict, dets: dict, kt: dict[str, list]
             kwargs = trace_inputs(vessel, trial_id, frames[trial_id], dets[trial_id], kt[trial_id],
                                   gap_report, trial.trace_flags())
             if storage.is_url(path):  # written locally, then one whole-object PUT
-                storage.write_atomic(path, functools.partial(traces.write_trace, **kwargs), job.storage)
+                storage.write_atomic(path, functools.partial(trace_write.write_trace, **kwargs), job.storage)
             else:
-                traces.write_trace(path, **kwargs)
+                trace_write.write_trace(path, **kwargs)
             out.traces[trial_id] = rel
         except OutputWriteError:  # a full disk fails the run, it is not a trace's warning
             raise

@@ -143,7 +143,7 @@ def mmg_course_keeping(*, kp: float, kd: float, duration_s: float = 1800.0, rate
     from seatrial.physics import mmg
     from seatrial.physics.imo import STEERING_RATE_DEG_S
     from seatrial.physics.units import KNOT
-    from seatrial.sim.simulate import _sensors
+    from seatrial.sim.simulate import sensor_readings
 
     rng = np.random.default_rng() if rng is None else rng
     changes = course_change_schedule(duration_s, n_changes, amplitude_deg, rng)
@@ -179,7 +179,7 @@ def mmg_course_keeping(*, kp: float, kd: float, duration_s: float = 1800.0, rate
                     rot_noise=0.5, rot_quant=0.1, speed_noise_kn=0.02) if sea else dict(
         heading_noise_deg=0.0, heading_quant_deg=0.0, rudder_noise_deg=0.0, rudder_quant_deg=0.0, rot_noise=0.0,
         rot_quant=0.0, speed_noise_kn=0.0)
-    heading, rud, rot, sog, cog, lat, lon = _sensors(run.t, psi, r, np.degrees(run.delta), run.speed, rng,
+    heading, rud, rot, sog, cog, lat, lon = sensor_readings(run.t, psi, r, np.degrees(run.delta), run.speed, rng,
                                                      start_pos=(54.0, 7.0), **noise_kw)
     set_h = np.array([math.degrees(set_course(t)) for t in run.t])
     truth = {"kind": "course_keeping", "model": "MMG KVLCC2 (Yasukawa & Yoshimura 2015)", "kp": kp, "kd": kd,

@@ -4,7 +4,7 @@ frames, as TrialRecords for the raw writers, and as a small raw archive.
 The physics is seatrial.physics.mmg (independent of the Nomoto simulator); the sensors
 (noise, quantisation, wrapped compass heading, ROT in deg/min, dead-reckoned position)
 and the raw formats are the project's own: seatrial.sim.simulate (TrialRecord and its
-sensor helpers ``_sensors`` / ``_dead_reckoning``) and seatrial.sim.rawwriters. So an MMG
+sensor helpers ``sensor_readings`` / ``track_by_dead_reckoning``) and seatrial.sim.rawwriters. So an MMG
 trial is logged exactly as a seatrial.sim.simulate trial would be, only the ship differs.
 
 Scale: ``scale`` = lambda (1 = the 320 m ship; 45.7 = the 7 m SIMMAN/MARIN model). The
@@ -25,7 +25,7 @@ from seatrial.physics import mmg
 from seatrial.physics.imo import STEERING_RATE_DEG_S
 from seatrial.physics.units import KNOT
 from seatrial.sim.rawwriters import WRITERS, write_sidecar, write_vessel_toml
-from seatrial.sim.simulate import DEFAULT_START, TrialRecord, _dead_reckoning, _sensors
+from seatrial.sim.simulate import DEFAULT_START, TrialRecord, sensor_readings, track_by_dead_reckoning
 
 # sensor noise of seatrial.sim.simulate.simulate_zigzag_record's defaults (1 sigma; resolutions)
 DEFAULT_NOISE = dict(heading_noise_deg=0.05, heading_quant_deg=0.1, rudder_noise_deg=0.05,
@@ -92,10 +92,10 @@ def run_record(run: mmg.MMGRun, rng: np.random.Generator, noise: dict | None, *,
     psi = np.degrees(run.psi)
     r = np.degrees(run.r)
     speed = run.speed
-    heading, rud, rot, sog, _, _, _ = _sensors(run.t, psi, r, np.degrees(run.delta), speed, rng,
+    heading, rud, rot, sog, _, _, _ = sensor_readings(run.t, psi, r, np.degrees(run.delta), speed, rng,
                                                start_pos=start_pos, **nz)
     course = np.degrees(run.course)
-    lat, lon = _dead_reckoning(run.t, course, speed, *start_pos)
+    lat, lon = track_by_dead_reckoning(run.t, course, speed, *start_pos)
     th = {"kind": "zigzag", "model": "MMG KVLCC2 (Yasukawa & Yoshimura 2015)", "n_P_rps": run.n_P,
           "execute_times_s": run.execute_times_s.tolist(), "trigger_times_s": run.trigger_times_s.tolist(),
           "speed_mps": float(speed.mean()), "approach_speed_mps": float(speed[0]), "noise": nz}

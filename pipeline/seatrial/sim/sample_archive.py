@@ -31,12 +31,12 @@ from typing import TypedDict
 
 import numpy as np
 
+from seatrial.common.atomic import write_bytes_atomic
 from seatrial.physics.hasegawa import TABLE1, default_pd_gains
 from seatrial.physics.units import KNOT
 from seatrial.physics.zigzag import LinearNomoto
 from seatrial.sim.rawwriters import (
     WRITERS,
-    _write_atomic,
     write_canonical_csv,
     write_nmea_tag,
     write_sidecar,
@@ -179,7 +179,7 @@ def _corrupt_checksums(path: Path, rng: np.random.Generator, fraction: float) ->
             cs = int(line[-2:], 16)
             lines[i] = line[:-2] + f"{cs ^ 0x5A:02X}".encode()
             n_bad += 1
-    _write_atomic(path, b"\r\n".join(lines))
+    write_bytes_atomic(path, b"\r\n".join(lines))
     return n_bad
 
 
@@ -232,13 +232,13 @@ def generate(out_dir, dated: bool = False) -> dict:
     # ---- bad files (each must be rejected by ingest with the reason code given)
     rng = np.random.default_rng([SEED, 99])
     p = out / "cargo-a" / "cargo-a-empty.nmea"
-    _write_atomic(p, b"")
+    write_bytes_atomic(p, b"")
     bad.append((p, "empty_file", "zero bytes"))
     p = out / "tanker-b" / "tanker-b-garbage.nmea"
-    _write_atomic(p, rng.integers(0, 256, 4096, dtype=np.uint8).tobytes())
+    write_bytes_atomic(p, rng.integers(0, 256, 4096, dtype=np.uint8).tobytes())
     bad.append((p, "binary_garbage", "4 KiB of random bytes"))
     p = out / "cargo-a" / "cargo-a-export.xlsx"
-    _write_atomic(p, _xlsx_bytes())
+    write_bytes_atomic(p, _xlsx_bytes())
     bad.append((p, "not_a_trial_log", "a spreadsheet (zip) export: not a trial-log type, takes no trial id"))
     v = vessels[0]
     plant = LinearNomoto(K=v.K, T=v.T, delta_r_deg=v.delta_r_deg)
@@ -274,7 +274,7 @@ def generate(out_dir, dated: bool = False) -> dict:
 
     dated_truth = dated_vessel(out) if dated else None
     text = _readme(out, vrows, trials, bad) + (_dated_readme(dated_truth) if dated_truth else "")
-    _write_atomic(out / "README.md", text.encode("utf-8"))
+    write_bytes_atomic(out / "README.md", text.encode("utf-8"))
     return {"vessels": vrows, "trials": trials, "bad": bad, "dated": dated_truth}
 
 

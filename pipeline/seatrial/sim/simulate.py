@@ -29,7 +29,7 @@ from typing import Sequence
 
 import numpy as np
 
-from seatrial.physics import effects as fx
+from seatrial.physics import plants
 from seatrial.physics.hasegawa import default_pd_gains
 from seatrial.physics.imo import STEERING_RATE_DEG_S
 from seatrial.physics.units import KNOT
@@ -121,7 +121,7 @@ def _quantise(x: np.ndarray, q: float) -> np.ndarray:
     return np.rint(x / q) * q if q and q > 0 else x
 
 
-def _dead_reckoning(t: np.ndarray, course_deg: np.ndarray, speed_mps: np.ndarray,
+def track_by_dead_reckoning(t: np.ndarray, course_deg: np.ndarray, speed_mps: np.ndarray,
                     lat0_deg: float, lon0_deg: float) -> tuple[np.ndarray, np.ndarray]:
     """Position by dead reckoning (trapezoid over the samples, flat-earth per step)."""
     c = np.radians(course_deg)
@@ -134,7 +134,7 @@ def _dead_reckoning(t: np.ndarray, course_deg: np.ndarray, speed_mps: np.ndarray
     return lat, lon
 
 
-def _sensors(t, psi, r, rudder, speed_mps, rng, *, heading_noise_deg, heading_quant_deg,
+def sensor_readings(t, psi, r, rudder, speed_mps, rng, *, heading_noise_deg, heading_quant_deg,
              rudder_noise_deg, rudder_quant_deg, rot_noise, rot_quant, speed_noise_kn,
              start_pos):
     n = t.size
@@ -147,7 +147,7 @@ def _sensors(t, psi, r, rudder, speed_mps, rng, *, heading_noise_deg, heading_qu
     rot = _quantise(r * 60.0 + (rng.normal(0.0, rot_noise, n) if rot_noise else 0.0), rot_quant)
     speed_mps = np.broadcast_to(np.asarray(speed_mps, dtype=float), (n,)).copy()
     sog = speed_mps / KNOT + (rng.normal(0.0, speed_noise_kn, n) if speed_noise_kn else 0.0)
-    lat, lon = _dead_reckoning(t, psi, speed_mps, *start_pos)
+    lat, lon = track_by_dead_reckoning(t, psi, speed_mps, *start_pos)
     cog = np.mod(psi, 360.0)
     return heading, rud, rot, np.maximum(sog, 0.0), cog, lat, lon
 
@@ -229,7 +229,7 @@ def simulate_zigzag_record(plant, rudder_deg: float, trigger_deg: float | None =
     noise = dict(heading_noise_deg=heading_noise_deg, heading_quant_deg=heading_quant_deg,
                  rudder_noise_deg=rudder_noise_deg, rudder_quant_deg=rudder_quant_deg,
                  rot_noise=rot_noise, rot_quant=rot_quant, speed_noise_kn=speed_noise_kn)
-    heading, rudl, rot, sog, cog, lat, lon = _sensors(t, psi, r, rud, speed, rng,
+    heading, rudl, rot, sog, cog, lat, lon = sensor_readings(t, psi, r, rud, speed, rng,
                                                       start_pos=start_pos, **noise)
     truth = {
         "kind": "zigzag", "rudder_deg": float(rudder_deg), "trigger_deg": float(trig),
@@ -381,7 +381,7 @@ def simulate_course_keeping_record(plant, *, duration_s: float = 900.0, rate_hz:
                  rudder_noise_deg=rudder_noise_deg, rudder_quant_deg=rudder_quant_deg,
                  rot_noise=rot_noise, rot_quant=rot_quant, speed_noise_kn=speed_noise_kn)
     seen, seen_r = psi + wave, r + wave_r
-    heading, rudl, rot, sog, cog, lat, lon = _sensors(t, seen, seen_r, rud, speed, rng,
+    heading, rudl, rot, sog, cog, lat, lon = sensor_readings(t, seen, seen_r, rud, speed, rng,
                                                       start_pos=start_pos, **noise)
     truth = {
         "kind": "course_keeping", "course_deg": float(course_deg), "rate_hz": float(rate_hz),
@@ -489,7 +489,7 @@ def fleet_plant(K: float, T: float, delta_r_deg: float = 0.0, effect: str = "non
         T = kw.pop("T1")
     if effect == "speed_loss":
         kw["U0_mps"] = speed_mps
-    return fx.make_plant(effect, K, T, **kw)
+    return plants.make_plant(effect, K, T, **kw)
 
 
 def _fleet_trial(job: dict) -> dict:

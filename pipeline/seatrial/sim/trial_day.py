@@ -48,7 +48,7 @@ from seatrial.physics.imo import STEERING_RATE_DEG_S, zigzag_label
 from seatrial.physics.units import KNOT
 from seatrial.sim.mmg_trials import DEFAULT_NOISE, NO_NOISE, kvlcc2, vessel_dict
 from seatrial.sim.rawwriters import WRITERS, write_sidecar, write_vessel_toml
-from seatrial.sim.simulate import TrialRecord, _sensors
+from seatrial.sim.simulate import TrialRecord, sensor_readings
 
 DAY_START = datetime(2026, 5, 4, 7, 0, 0, tzinfo=timezone.utc)
 START_POSITION = (54.2, 7.6)  # lat, lon [deg] of the day's first fix (German Bight)
@@ -411,7 +411,7 @@ def day_record(run: mmg.MMGRun, rng: np.random.Generator, noise: dict | None, wa
     psi = np.degrees(run.psi) + wave
     r = np.degrees(run.r) + np.gradient(wave, run.t)
     speed = run.speed
-    heading, rud, rot, sog, _, _, _ = _sensors(run.t, psi, r, np.degrees(run.delta), speed, rng,
+    heading, rud, rot, sog, _, _, _ = sensor_readings(run.t, psi, r, np.degrees(run.delta), speed, rng,
                                                start_pos=start_pos, **nz)
     lat, lon = tp.local_to_geodetic(run.x, run.y, *start_pos)
     return TrialRecord(t=run.t, start=start, heading_deg=heading, rudder_deg=rud, rot_deg_min=rot, speed_kn=sog,

@@ -12,9 +12,9 @@ from pathlib import Path
 
 import duckdb
 
-from seatrial.store import db
+from seatrial.common import resources
 
-CHECKS_DIR = db.SQL_DIR / "checks"
+CHECKS_DIR = resources.SQL_DIR / "checks"
 SAMPLE_ROWS = 5
 
 
@@ -50,7 +50,7 @@ def run_check(con: duckdb.DuckDBPyConnection, path: Path) -> CheckResult:
                        sample=sample.to_dict("records"))
 
 
-def ensure_views(con: duckdb.DuckDBPyConnection, views_dir: Path = db.SQL_DIR / "views") -> list[str]:
+def ensure_views(con: duckdb.DuckDBPyConnection, views_dir: Path = resources.SQL_DIR / "views") -> list[str]:
     """Checks read the staging views (``zigzag_trials``, ``usable_estimates``). A database whose
     views were never created (schema only, e.g. a run that stopped before the views) gets the
     missing ones as TEMP views of this connection: nothing is written, read-only works too.

@@ -115,7 +115,7 @@ def sandbox(con: duckdb.DuckDBPyConnection) -> duckdb.DuckDBPyConnection:
 def check_integrity(con: duckdb.DuckDBPyConnection, path: Path) -> None:
     """Read every value of every table of ``con`` (DuckDB checks each block's checksum as it
     reads it): a damaged block anywhere raises ``DatabaseError`` naming ``path``
-    and how to recover (``_recovery_hint``), also when the statement a command runs would not
+    and how to recover (``recovery_hint``), also when the statement a command runs would not
     have read that block (the probe's corrupt block let `check` and `query` exit 0)."""
     try:
         names = [r[0] for r in con.execute("SELECT table_name FROM duckdb_tables() WHERE NOT temporary "
@@ -124,7 +124,7 @@ def check_integrity(con: duckdb.DuckDBPyConnection, path: Path) -> None:
             con.execute(f'SELECT sum(hash(COLUMNS(*))) FROM "{t}"').fetchall()
     except duckdb.Error as exc:
         raise DatabaseError(f"{path}: the database is damaged ({str(exc).splitlines()[0]})"
-                            f"{_recovery_hint(path)}") from None
+                            f"{recovery_hint(path)}") from None
 
 
 def connect(path: Path, *, read_only: bool = False, sandboxed: bool | None = None,
@@ -149,10 +149,10 @@ def connect(path: Path, *, read_only: bool = False, sandboxed: bool | None = Non
         if "lock" in msg.lower():
             raise DatabaseError(f"{path}: the database is locked by another process "
                                 f"(another seatrial run or an open DuckDB shell): {msg.splitlines()[0]}") from None
-        raise DatabaseError(f"{path}: cannot open the database: {msg.splitlines()[0]}{_recovery_hint(path)}") from None
+        raise DatabaseError(f"{path}: cannot open the database: {msg.splitlines()[0]}{recovery_hint(path)}") from None
     except duckdb.Error as exc:  # a corrupt block, a truncated file, not a database
         raise DatabaseError(f"{path}: the database is damaged and cannot be opened "
-                            f"({str(exc).splitlines()[0]}){_recovery_hint(path)}") from None
+                            f"({str(exc).splitlines()[0]}){recovery_hint(path)}") from None
     if verify:  # ``verify``: every block read once (check_integrity), the commands' reads
         try:
             check_integrity(con, path)
@@ -162,7 +162,7 @@ def connect(path: Path, *, read_only: bool = False, sandboxed: bool | None = Non
     return con
 
 
-def _recovery_hint(path: Path) -> str:
+def recovery_hint(path: Path) -> str:
     """How to get a good database back: the previous generation, or a rebuild from the archive."""
     path = Path(path)
     prev = previous_path(path)

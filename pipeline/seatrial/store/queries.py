@@ -23,10 +23,11 @@ from pathlib import Path
 import duckdb
 import pandas as pd
 
+from seatrial.common import resources
 from seatrial.common.errors import SeatrialError
 from seatrial.store import db
 
-QUERIES_DIR = db.SQL_DIR / "queries"
+QUERIES_DIR = resources.SQL_DIR / "queries"
 FORMATS = ("table", "csv", "json", "parquet")
 
 # a parameter line of a named query's header: ``-- param NAME[ = DEFAULT]: description``; a
