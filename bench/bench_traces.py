@@ -61,13 +61,14 @@ def trace_inputs_of_a_run(root: Path, n_vessels: int, seed: int = 11) -> list[di
 
     from seatrial.report import trace_write
     from seatrial.run import driver, worker
-    from seatrial.run.jobs import VesselJob
+    from seatrial.run.jobs import RunOptions, VesselJob
     from seatrial.sim.simulate import simulate_fleet
+    from seatrial.store.db import DB_NAME
 
     archive, out = root / "archive", root / "out"
     simulate_fleet(archive, n_vessels, PER_VESSEL, seed, rate_hz=10.0, duration_s=900.0, formats=["nmea_tag"])
-    driver.run(driver.RunOptions(archive=archive, out=out, executor="serial", traces="none", report=False))
-    con = duckdb.connect(str(out / driver.DB_NAME), read_only=True)
+    driver.run(RunOptions(archive=archive, out=out, executor="serial", traces="none", report=False))
+    con = duckdb.connect(str(out / DB_NAME), read_only=True)
     try:
         cur = con.execute("SELECT * FROM vessels ORDER BY vessel_id")
         cols = [d[0] for d in cur.description]

@@ -73,8 +73,9 @@ def sample_run(tmp_path_factory):
     """The whole pipeline run once on the committed sample_trials/ (real DuckDB file,
     real traces). Returns (out_dir, RunSummary). Tests must not modify it: copy first."""
     from seatrial.run import driver
+    from seatrial.run.jobs import RunOptions
 
     out = tmp_path_factory.mktemp("sample_out")
-    summary = driver.run(driver.RunOptions(archive=SAMPLE_TRIALS, out=out, executor="local",
+    summary = driver.run(RunOptions(archive=SAMPLE_TRIALS, out=out, executor="local",
                                            workers=2, traces="flagged"))
     return out, summary

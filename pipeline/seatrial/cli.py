@@ -20,6 +20,8 @@ import typer
 from seatrial.common.errors import OutputFolderError, SeatrialError
 from seatrial.report.traces import DEFAULT_TRACE_POLICY, TRACE_POLICIES
 from seatrial.run.executor import DEFAULT_EXECUTOR, EXECUTORS
+from seatrial.run.jobs import RunOptions
+from seatrial.run.outcome import EXIT_CHECKS_FAILED, EXIT_INTERRUPTED, EXIT_USAGE, RunInterrupted
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="seatrial: sea-trial archives -> Nomoto K/T, Hasegawa's J, IMO checks, model gaps.")
@@ -161,7 +163,6 @@ def run(archive: str = typer.Argument(..., help="Archive folder: ARCHIVE/<vessel
     batches written so far are kept).
     """
     from seatrial.common import logs
-    from seatrial.run import driver
 
     quiet = quiet or logs.current().quiet  # `run -q` and `seatrial -q run` are one switch
     if quiet:
@@ -170,11 +171,11 @@ def run(archive: str = typer.Argument(..., help="Archive folder: ARCHIVE/<vessel
     _check_choice(executor, EXECUTORS, "--executor")
     bar, on_progress = _progress_bar(progress and not quiet)
     archive_arg, data_out_arg, storage_opts = _storage_arguments(archive, data_out, storage_option)
-    opts = driver.RunOptions(archive=archive_arg, out=out, executor=executor, workers=workers,
-                             scheduler=scheduler, traces=traces, gaps=gaps, progress=on_progress,
-                             strict=strict, report=report, rebuild=rebuild,
-                             max_log_bytes=int(max_log_mb * 2**20) if max_log_mb else None,
-                             data_out=data_out_arg, storage=storage_opts, formats=_formats_dir(formats))
+    opts = RunOptions(archive=archive_arg, out=out, executor=executor, workers=workers,
+                      scheduler=scheduler, traces=traces, gaps=gaps, progress=on_progress,
+                      strict=strict, report=report, rebuild=rebuild,
+                      max_log_bytes=int(max_log_mb * 2**20) if max_log_mb else None,
+                      data_out=data_out_arg, storage=storage_opts, formats=_formats_dir(formats))
     summary = _run_or_exit(opts, bar)
     _print_run(summary, out, quiet=quiet, strict=strict, tables=tables)
     raise typer.Exit(summary.exit_code)
@@ -211,12 +212,12 @@ def _run_or_exit(opts, bar) -> Any:
     try:
         with bar if bar is not None else contextlib.nullcontext():
             return driver.run(opts)
-    except driver.RunInterrupted as exc:
+    except RunInterrupted as exc:
         _err(str(exc))
-        raise typer.Exit(driver.EXIT_INTERRUPTED) from None
+        raise typer.Exit(EXIT_INTERRUPTED) from None
     except OutputFolderError as exc:  # --out inside the archive, or a file: a usage error
         _err(str(exc))
-        raise typer.Exit(driver.EXIT_USAGE) from None
+        raise typer.Exit(EXIT_USAGE) from None
     except SeatrialError as exc:
         _fatal(str(exc))
 
@@ -452,8 +453,6 @@ def check(out: Path = OUT_OPT):
                                                    "notes": r.description} for r in results]),
                        title="Data checks (each must return zero rows)")
     if any(not r.passed for r in results):
-        from seatrial.run.driver import EXIT_CHECKS_FAILED
-
         raise typer.Exit(EXIT_CHECKS_FAILED)
 
 

@@ -19,6 +19,7 @@ from typer.testing import CliRunner
 
 from seatrial.cli import app
 from seatrial.common import logs
+from seatrial.run.jobs import RunOptions
 
 runner = CliRunner()
 VID, LOST, CHANGED = "ship0", "ship0_zz10_s", "ship0_zz20_p"
@@ -32,7 +33,7 @@ def base(tmp_path_factory):
     root = tmp_path_factory.mktemp("logs")
     small_archive(root / "arch", n_vessels=1, seed=5, course_keeping=False)
     small_archive(root / "other", n_vessels=1, seed=6, course_keeping=False)  # a changed 20/20 log
-    summary = driver.run(driver.RunOptions(archive=root / "arch", out=root / "out", executor="serial",
+    summary = driver.run(RunOptions(archive=root / "arch", out=root / "out", executor="serial",
                                            traces="none", gaps=False, report=False))
     assert summary.ingested == 2 and not summary.warnings
     return root

@@ -22,6 +22,7 @@ from distributed import Client
 from helpers import archive_with_rejects, assert_same_tables, snapshot
 
 from seatrial.run import driver
+from seatrial.run.jobs import RunOptions
 
 FLOAT_RTOL = 1e-9  # as tests/e2e/test_runner.py: floats may differ at round-off across processes
 WAIT_S = 120.0     # upper bound of the waits for the cluster to come up and to stop
@@ -98,7 +99,7 @@ def archive(tmp_path_factory):
 @pytest.fixture(scope="module")
 def reference(archive, tmp_path_factory):
     out = tmp_path_factory.mktemp("ref")
-    driver.run(driver.RunOptions(archive=archive, out=out, executor="serial", traces="all", overlap=False,
+    driver.run(RunOptions(archive=archive, out=out, executor="serial", traces="all", overlap=False,
                                  report=False))
     return snapshot(out)
 

@@ -31,6 +31,7 @@ from distributed import Client  # noqa: E402
 
 from seatrial.common import storage  # noqa: E402
 from seatrial.run import driver  # noqa: E402
+from seatrial.run.jobs import RunOptions
 
 WAIT_S = 120.0
 N_WORKERS = 2
@@ -112,7 +113,7 @@ def test_workers_without_a_shared_disk_give_the_local_tables(world, tmp_path):
     proxy, address, homes, logs = world
     archive = archive_with_rejects(tmp_path / "archive")
     ref = tmp_path / "ref"
-    driver.run(driver.RunOptions(archive=archive, out=ref, executor="serial", traces="all", overlap=False,
+    driver.run(RunOptions(archive=archive, out=ref, executor="serial", traces="all", overlap=False,
                                  report=False))
     reference = snapshot(ref, drop=DROP)
     osx.make_bucket(proxy, "nightly")

@@ -27,6 +27,7 @@ import object_store as osx  # noqa: E402
 
 from seatrial.common import storage  # noqa: E402
 from seatrial.run import driver  # noqa: E402
+from seatrial.run.jobs import RunOptions, RunSummary
 from seatrial.run.scan import scan_archive  # noqa: E402
 from seatrial.run.scan_store import scan_store  # noqa: E402
 
@@ -70,7 +71,7 @@ def archive(tmp_path_factory):
 @pytest.fixture(scope="module")
 def reference(archive, tmp_path_factory):
     out = tmp_path_factory.mktemp("ref")
-    driver.run(driver.RunOptions(archive=archive, out=out, executor="serial", traces="all", overlap=False,
+    driver.run(RunOptions(archive=archive, out=out, executor="serial", traces="all", overlap=False,
                                  report=False))
     return snapshot(out, drop=DROP)
 
@@ -91,7 +92,7 @@ def bucket(proxy, archive):
 
 def _run(archive_url, out, data_url, opts, **kw):
     kw = {"executor": "serial", "traces": "all", "report": False, **kw}
-    return driver.run(driver.RunOptions(archive=archive_url, out=out, data_out=data_url, storage=opts, **kw))
+    return driver.run(RunOptions(archive=archive_url, out=out, data_out=data_url, storage=opts, **kw))
 
 
 def _same_as_local(reference, out):
@@ -354,7 +355,7 @@ def test_a_run_killed_while_writing_objects_is_completed_by_a_rerun(reference, b
 
 def test_local_runs_keep_no_etag(archive, tmp_path):
     out = tmp_path / "out"
-    driver.run(driver.RunOptions(archive=archive, out=out, executor="serial", traces="none", report=False))
+    driver.run(RunOptions(archive=archive, out=out, executor="serial", traces="none", report=False))
     con = duckdb.connect(str(out / "fleet.duckdb"), read_only=True)
     try:
         assert con.execute("SELECT count(*) FROM files WHERE etag IS NOT NULL").fetchone()[0] == 0
@@ -366,12 +367,12 @@ def test_the_job_carries_no_local_path_of_the_driver(bucket, tmp_path):
     """What crosses to a worker names the store, never the driver's folders."""
     url, data, opts = bucket
     out = tmp_path / "out"
-    entries = driver._scan(url, out, driver.RunOptions(archive=url, out=out, storage=opts))
+    entries = driver._scan(url, out, RunOptions(archive=url, out=out, storage=opts))
     from seatrial.store import db
 
     out.mkdir(exist_ok=True)
     with db.open_for_writing(out / db.DB_NAME) as con:
-        diff = driver._diff_with_ledger(con, entries, out, driver.RunSummary(archive=url, out=str(out)),
+        diff = driver._diff_with_ledger(con, entries, out, RunSummary(archive=url, out=str(out)),
                                         data_out=data, options=opts)
     assert diff.jobs
     for j in diff.jobs:

@@ -22,6 +22,7 @@ import pytest
 from seatrial import identify
 from seatrial.ingest import ingest_file
 from seatrial.run import driver
+from seatrial.run.jobs import RunOptions
 from seatrial.vessel import TrialMeta, load_vessel
 
 ESSO = "esso_osaka_3m"
@@ -48,7 +49,7 @@ def pond(shared_data, tmp_path_factory):
     formats = root / "formats"
     formats.mkdir()
     shutil.copy(data / "frt_esso.toml", formats / "frt_esso.toml")  # what the user has: the file beside the data
-    summary = driver.run(driver.RunOptions(archive=data / "archive", out=root / "out", executor="serial",
+    summary = driver.run(RunOptions(archive=data / "archive", out=root / "out", executor="serial",
                                            traces="none", gaps=False, report=False, formats=formats))
     return data, summary, _tables(root / "out")
 
@@ -144,7 +145,7 @@ def test_pond_stretches_show_the_hand_steering_and_the_stop(pond):
 def usv(shared_data, tmp_path_factory):
     data = shared_data(USV)
     out = tmp_path_factory.mktemp("usv") / "out"
-    summary = driver.run(driver.RunOptions(archive=data / "archive", out=out, executor="serial", traces="none",
+    summary = driver.run(RunOptions(archive=data / "archive", out=out, executor="serial", traces="none",
                                            gaps=False, report=False))
     return data, summary, _tables(out)
 

@@ -19,6 +19,7 @@ from typer.testing import CliRunner
 
 from seatrial.cli import app
 from seatrial.run import driver
+from seatrial.run.jobs import RunOptions
 from seatrial.store import db
 
 # The reader: opens the database read-only, keeps a query running in a loop on its own
@@ -173,11 +174,11 @@ def test_the_database_is_written_in_a_format_duckdb_1x_opens(tmp_path):
     archive = tmp_path / "archive"
     small_archive(archive, n_vessels=1, seed=5, course_keeping=False)
     out = tmp_path / "out"
-    driver.run(driver.RunOptions(archive=archive, out=out, executor="serial", traces="none", gaps=False))
+    driver.run(RunOptions(archive=archive, out=out, executor="serial", traces="none", gaps=False))
     path = out / "fleet.duckdb"
     assert db.storage_version_number(path) == V1_NUMBER == db.STORAGE_VERSION_NUMBER
     assert _storage_tag(path) == "v1.0.0+"
-    driver.run(driver.RunOptions(archive=archive, out=out, executor="serial", traces="none", gaps=False))
+    driver.run(RunOptions(archive=archive, out=out, executor="serial", traces="none", gaps=False))
     assert db.storage_version_number(path) == V1_NUMBER  # a rewrite keeps the format
 
 

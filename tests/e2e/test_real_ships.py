@@ -27,6 +27,7 @@ from seatrial.physics.speed import approach_speed, full_scale_kt
 from seatrial.physics.units import KNOT
 from seatrial.physics.zigzag import LinearNomoto
 from seatrial.run import driver, worker
+from seatrial.run.jobs import RunOptions
 from seatrial.sim.rawwriters import write_nmea_tag, write_sidecar, write_vessel_toml
 from seatrial.sim.simulate import simulate_zigzag_record
 from seatrial.vessel import TrialMeta, Vessel
@@ -189,7 +190,7 @@ def ship_run(tmp_path_factory):
     root = tmp_path_factory.mktemp("ships")
     _ship_archive(root / "archive")
     out = root / "out"
-    driver.run(driver.RunOptions(archive=root / "archive", out=out, executor="serial", traces="all"))
+    driver.run(RunOptions(archive=root / "archive", out=out, executor="serial", traces="all"))
     con = duckdb.connect(str(out / "fleet.duckdb"), read_only=True)
     tables = {name: con.execute(f"SELECT * FROM {name}").df()
               for name in ("trials", "kt_estimates", "model_gaps", "gap_narratives", "criterion")}
@@ -463,7 +464,7 @@ def test_the_stored_detection_survives_a_rerun_that_does_not_reingest_it(ship_ru
                                  rate_hz=1.0, rng=rng, speed_mps=U_SIM, approach_s=60.0)
     write_nmea_tag(archive / "ship" / "zz20_s.nmea", rec)
     write_sidecar(archive / "ship" / "zz20_s.toml", {"kind": "zigzag", "rudder_deg": 20, "trigger_deg": 20})
-    summary = driver.run(driver.RunOptions(archive=archive, out=tmp_path / "out", executor="serial", traces="none"))
+    summary = driver.run(RunOptions(archive=archive, out=tmp_path / "out", executor="serial", traces="none"))
     assert summary.ingested == 1  # only the new trial was read; the three of `ship` were not
     con = duckdb.connect(str(tmp_path / "out" / "fleet.duckdb"), read_only=True)
     files = con.execute("SELECT path, status FROM files").df().set_index("path")["status"]

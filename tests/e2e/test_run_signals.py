@@ -24,8 +24,10 @@ from typer.testing import CliRunner
 from seatrial import __version__
 from seatrial.cli import app
 from seatrial.common.errors import RunLockedError
-from seatrial.run import driver
+from seatrial.run import driver, outcome
+from seatrial.run.jobs import RunOptions
 from seatrial.run.lock import LOCK_NAME, RunLock, is_seatrial_command, proc_cmdline, proc_start_ticks
+from seatrial.run.outcome import EXIT_INTERRUPTED
 
 cli = CliRunner()
 FLOAT_RTOL = 1e-9  # as tests/e2e/test_runner.py: floats may differ at round-off across processes
@@ -42,7 +44,7 @@ def archive(tmp_path_factory):
 @pytest.fixture(scope="module")
 def reference(archive, tmp_path_factory):
     out = tmp_path_factory.mktemp("ref")
-    summary = driver.run(driver.RunOptions(archive=archive, out=out, executor="serial", traces="all"))
+    summary = driver.run(RunOptions(archive=archive, out=out, executor="serial", traces="all"))
     return out, summary, snapshot(out)
 
 
@@ -53,9 +55,9 @@ def _cmd(archive, out, *extra):
 
 def _start(archive, out, kill_at=None, **kw):
     env = dict(os.environ)
-    env.pop(driver.TEST_KILL_ENV, None)
+    env.pop(outcome.TEST_KILL_ENV, None)
     if kill_at:
-        env[driver.TEST_KILL_ENV] = kill_at
+        env[outcome.TEST_KILL_ENV] = kill_at
     return subprocess.Popen(_cmd(archive, out), env=env, start_new_session=True,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
 
@@ -156,7 +158,7 @@ def test_sigterm_stops_cleanly_keeps_the_batches_and_the_rerun_completes(archive
         os.kill(proc.pid, signal.SIGTERM)
         os.kill(proc.pid, signal.SIGCONT)
         _, stderr = proc.communicate(timeout=WAIT_S)
-        assert proc.returncode == driver.EXIT_INTERRUPTED == 143, stderr
+        assert proc.returncode == EXIT_INTERRUPTED == 143, stderr
         assert "SIGTERM" in stderr and "Traceback" not in stderr
         assert not _wait_gone(tree)
     finally:
@@ -238,7 +240,7 @@ def test_a_failed_data_check_exits_4_and_quiet_still_reports_it(reference, tmp_p
     _inject_orphan(out)
     archive = reference[1].archive
     res = cli.invoke(app, ["run", archive, "--out", str(out), "--no-progress", "-q", "--executor", "serial"])
-    assert res.exit_code == driver.EXIT_CHECKS_FAILED == 4, res.stderr
+    assert res.exit_code == outcome.EXIT_CHECKS_FAILED == 4, res.stderr
     assert "data check failed: no_orphan_rows" in res.stderr
     assert "1 data check(s) failed" in res.stderr
     res = cli.invoke(app, ["run", archive, "--out", str(out), "--no-progress", "--executor", "serial"])
@@ -295,7 +297,7 @@ def test_strict_says_the_same_on_a_rerun(seven_rejects, tmp_path):
             "--no-gaps", "-q", "--strict"]
     first = cli.invoke(app, args)
     second = cli.invoke(app, args)  # nothing changed: the 7 rejects are still in the ledger
-    assert first.exit_code == second.exit_code == driver.EXIT_REJECTED == 3, (first.stderr, second.stderr)
+    assert first.exit_code == second.exit_code == outcome.EXIT_REJECTED == 3, (first.stderr, second.stderr)
     assert "7 file(s) rejected in the ledger (7 in this run)" in first.stderr
     assert "7 file(s) rejected in the ledger (0 in this run)" in second.stderr
     (seven_rejects / "ship0" / "broken0.nmea").unlink()  # removed: missing, not rejected

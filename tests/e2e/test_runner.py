@@ -19,9 +19,11 @@ import pytest
 from helpers import archive_with_rejects, assert_same_tables, small_archive, snapshot
 
 from seatrial.common.errors import RunLockedError
-from seatrial.run import driver
+from seatrial.run import driver, writes
 from seatrial.run.executor import SerialExecutor
+from seatrial.run.jobs import RunOptions, RunSummary
 from seatrial.run.lock import RunLock
+from seatrial.run.worker import process_vessel
 from seatrial.store import db
 
 # Across processes the same code on the same input can differ in the last bits:
@@ -32,7 +34,7 @@ FLOAT_RTOL = 1e-9
 
 def _run(archive, out, **kw):
     kw.setdefault("traces", "all")
-    return driver.run(driver.RunOptions(archive=archive, out=out, **kw))
+    return driver.run(RunOptions(archive=archive, out=out, **kw))
 
 
 @pytest.fixture(scope="module")
@@ -160,7 +162,7 @@ class _RecordingExecutor(SerialExecutor):
         self.other = []  # what else ran on the executor after the phases (the traces' layout file)
 
     def submit(self, fn, /, *args, **kwargs):
-        if fn in (driver.process_vessel, driver.process_vessel_checked):
+        if fn in (process_vessel, driver.process_vessel_checked):
             self.log.append(("vessel", args[0].vessel.id))
         elif fn is driver.process_trial_batch:
             self.log.append(("trials", tuple(sorted({j.vessel_id for j in args[0]}))))
@@ -208,7 +210,7 @@ def test_without_overlap_every_trial_batch_goes_first(archive, tmp_path, monkeyp
 def _record_writes(monkeypatch) -> list:
     """Each writes.write_results call as (trial results, [vessel ids of the vessel results])."""
     calls = []
-    write = driver.write_results
+    write = writes.write_results
 
     def recording(con, trial_results, vessel_results, *a, **kw):
         calls.append((len(trial_results), [r.vessel_id for r in vessel_results]))
@@ -356,7 +358,7 @@ def test_trial_results_cross_back_as_rows_only(archive, tmp_path):
 
     con = db.open_database(tmp_path / "fleet.duckdb")
     try:
-        diff = driver._diff_with_ledger(con, scan_archive(archive), tmp_path, driver.RunSummary(archive="", out=""))
+        diff = driver._diff_with_ledger(con, scan_archive(archive), tmp_path, RunSummary(archive="", out=""))
     finally:
         con.close()
     jobs = [j for j in diff.jobs if j.trial_id.endswith("_s")]  # the 10/10 zigzags
@@ -383,7 +385,7 @@ def test_new_trial_logs_are_hashed_by_their_worker_not_by_the_ledger_diff(archiv
     monkeypatch.setattr(driver, "_sha256", lambda p: hashed.append(str(p)) or real(p))
     con = db.open_database(tmp_path / "fleet.duckdb")
     try:
-        diff = driver._diff_with_ledger(con, scan_archive(archive), tmp_path, driver.RunSummary(archive="", out=""))
+        diff = driver._diff_with_ledger(con, scan_archive(archive), tmp_path, RunSummary(archive="", out=""))
     finally:
         con.close()
     assert len(diff.jobs) == 6 and all(j.file_row["sha256"] is None for j in diff.jobs)

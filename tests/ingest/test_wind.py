@@ -25,6 +25,7 @@ from helpers import (
 
 from seatrial.ingest import ingest_file, nmea
 from seatrial.ingest.wind import relative_angle
+from seatrial.run.jobs import RunOptions
 from seatrial.vessel import TrialMeta
 
 UNITS = {"M": 1.0, "N": 1852.0 / 3600.0, "K": 1.0 / 3.6, "S": 1609.344 / 3600.0}
@@ -180,7 +181,7 @@ def test_a_run_carries_the_wind_into_the_parquet_and_the_traces(tmp_path):
     lines, rel, _ = _wind_lines(zigzag(duration_s=300.0, seed=7), np.random.default_rng(3))
     (vdir / "zz.nmea").write_text("\n".join(lines) + "\n")
     write_sidecar(vdir / "zz.toml", {"kind": "zigzag", "rudder_deg": 10, "trigger_deg": 10})
-    summary = driver.run(driver.RunOptions(archive=tmp_path / "arch", out=tmp_path / "out", executor="serial",
+    summary = driver.run(RunOptions(archive=tmp_path / "arch", out=tmp_path / "out", executor="serial",
                                            traces="all", gaps=False, report=False))
     assert summary.ingested == 1
     (pqf,) = (tmp_path / "out" / "normalized").rglob("*.parquet")

@@ -23,6 +23,7 @@ from seatrial.physics.zigzag import LinearNomoto
 from seatrial.report import fleet_data, fleet_figures
 from seatrial.report import html as fleet_report
 from seatrial.report.traces import read_trace
+from seatrial.run.jobs import RunOptions
 from seatrial.sim.rawwriters import write_nmea_tag, write_sidecar, write_vessel_toml
 from seatrial.sim.simulate import simulate_zigzag_record
 
@@ -105,7 +106,7 @@ def real_ships(tmp_path_factory):
             write_nmea_tag(vdir / f"zz{d}-{trig}.nmea", rec)
             write_sidecar(vdir / f"zz{d}-{trig}.toml",
                           {"kind": "zigzag", "rudder_deg": d, "trigger_deg": trig, "date": "2026-03-02"})
-    summary = driver.run(driver.RunOptions(archive=archive, out=out, executor="serial", traces="none", gaps=False))
+    summary = driver.run(RunOptions(archive=archive, out=out, executor="serial", traces="none", gaps=False))
     assert summary.rejected == 0, summary.rejects
     return out, summary
 

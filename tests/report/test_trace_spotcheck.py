@@ -29,6 +29,7 @@ from typer.testing import CliRunner
 
 from seatrial.cli import app
 from seatrial.report import trace_write, traces
+from seatrial.run.jobs import RunOptions
 
 runner = CliRunner()
 VID = "ship0"
@@ -52,7 +53,7 @@ def fleet(tmp_path_factory):
     root = tmp_path_factory.mktemp("arch")
     small_archive(root, n_vessels=1, seed=5, course_keeping=True)
     out = tmp_path_factory.mktemp("out")
-    summary = driver.run(driver.RunOptions(archive=root, out=out, executor="serial", traces="none",
+    summary = driver.run(RunOptions(archive=root, out=out, executor="serial", traces="none",
                                            gaps=False, report=False))
     assert summary.ingested == 3
     # before any trace: the advice for an untraced trial must lead somewhere

@@ -26,6 +26,7 @@ from seatrial.cli import app
 from seatrial.common import names, resources
 from seatrial.report import trace_write
 from seatrial.run import driver, scan
+from seatrial.run.jobs import RunOptions
 from seatrial.store import checks, db
 
 REPO = Path(__file__).resolve().parents[2]
@@ -39,7 +40,7 @@ def _run(archive, out, **kw):
     kw.setdefault("executor", "serial")
     kw.setdefault("traces", "none")
     kw.setdefault("gaps", False)
-    return driver.run(driver.RunOptions(archive=archive, out=out, **kw))
+    return driver.run(RunOptions(archive=archive, out=out, **kw))
 
 
 def _con(out):

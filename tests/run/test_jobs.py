@@ -15,7 +15,7 @@ import pytest
 from seatrial.report import trace_write
 from seatrial.report.traces import TRACE_FLAGGED
 from seatrial.run import driver
-from seatrial.run.jobs import VesselJob, VesselTrial
+from seatrial.run.jobs import RunOptions, VesselJob, VesselTrial
 from seatrial.run.worker import process_vessel
 from seatrial.store import db
 from seatrial.vessel import Vessel
@@ -27,7 +27,7 @@ def _vessel_jobs(out):
         cur = con.execute("SELECT * FROM vessels ORDER BY vessel_id")
         cols = [d[0] for d in cur.description]
         vessels = [Vessel.from_row(dict(zip(cols, r))) for r in cur.fetchall()]
-        opts = driver.RunOptions(archive=out, out=out)
+        opts = RunOptions(archive=out, out=out)
         jobs = {v.id: driver._vessel_job(con, v, out, opts, changed={(v.id, "x")}) for v in vessels}
         trials = con.execute("SELECT vessel_id, trial_id, normalized_path, warnings FROM trials "
                              "WHERE in_archive ORDER BY vessel_id, trial_id").fetchall()

@@ -21,6 +21,7 @@ from helpers import VESSEL as SHIP
 
 from seatrial.physics.units import KNOT
 from seatrial.run import driver
+from seatrial.run.jobs import RunOptions
 from seatrial.run.scan import scan_archive
 from seatrial.sim.rawwriters import write_sidecar, write_vessel_toml
 from seatrial.store import checks
@@ -39,7 +40,7 @@ def _csv(path: Path, frame: pd.DataFrame, sog_column: str = "sog_mps", sog_facto
 
 
 def _run(archive: Path, out: Path, **kw):
-    return driver.run(driver.RunOptions(archive=archive, out=out, executor="serial", traces="none", gaps=False,
+    return driver.run(RunOptions(archive=archive, out=out, executor="serial", traces="none", gaps=False,
                                         report=False, **kw))
 
 

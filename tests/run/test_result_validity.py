@@ -29,6 +29,7 @@ from seatrial.ingest import ingest_file
 from seatrial.physics.imo import imo_verdict
 from seatrial.physics.units import KNOT
 from seatrial.physics.zigzag import LinearNomoto
+from seatrial.run.jobs import RunOptions
 from seatrial.sim.rawwriters import write_canonical_csv, write_nmea_tag, write_sidecar, write_vessel_toml
 from seatrial.sim.simulate import simulate_course_keeping_record, simulate_fleet, simulate_zigzag_record
 from seatrial.vessel import TrialMeta, load_sidecar, load_vessel, parse_sidecar
@@ -328,7 +329,7 @@ def test_crash_through_the_driver_stores_coded_reasons(tmp_path, monkeypatch):
 
     monkeypatch.setattr(identify, "quick_method", boom)
     out = tmp_path / "out"
-    driver.run(driver.RunOptions(archive=tmp_path / "archive", out=out, executor="serial", traces="none",
+    driver.run(RunOptions(archive=tmp_path / "archive", out=out, executor="serial", traces="none",
                                  gaps=False))
     con = duckdb.connect(str(out / "fleet.duckdb"), read_only=True)
     try:

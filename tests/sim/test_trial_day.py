@@ -21,6 +21,7 @@ import pytest
 
 from seatrial.physics import mmg
 from seatrial.physics.units import KNOT
+from seatrial.run.jobs import RunOptions
 from seatrial.sim import trial_day as td
 
 TURNING_KEYS = ("advance_m", "transfer_m", "tactical_diameter_m", "steady_diameter_m", "steady_yaw_rate_deg_s",
@@ -41,7 +42,7 @@ def pipeline(day, tmp_path_factory):
     archive = root / "archive"
     td.write_trial_day(archive / "kvlcc2-day", day)
     files = td.write_manoeuvre_files(archive / "kvlcc2-files", day)
-    summary = driver.run(driver.RunOptions(archive=archive, out=root / "out", executor="serial", gaps=False,
+    summary = driver.run(RunOptions(archive=archive, out=root / "out", executor="serial", gaps=False,
                                            traces="all", report=False))  # the report's turning section: below
     con = duckdb.connect(str(root / "out" / "fleet.duckdb"), read_only=True)
     yield root / "out", con, summary, files

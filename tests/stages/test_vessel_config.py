@@ -25,6 +25,7 @@ from seatrial import criterion
 from seatrial import vessel as V
 from seatrial.common.errors import VesselConfigError
 from seatrial.common.resources import SCHEMAS_DIR
+from seatrial.run.jobs import RunOptions
 from seatrial.sim.rawwriters import write_vessel_toml
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -61,7 +62,7 @@ def test_typo_rejects_the_vessels_trials_in_the_ledger(tmp_path):
     write_vessel_toml(folder / "vessel.toml", data)
     (folder / "zz.csv").write_text("timestamp,heading_deg,rudder_deg,rot_deg_min,sog_kn\n")
     out = tmp_path / "out"
-    driver.run(driver.RunOptions(archive=tmp_path / "archive", out=out, executor="serial", traces="none",
+    driver.run(RunOptions(archive=tmp_path / "archive", out=out, executor="serial", traces="none",
                                  gaps=False))
     con = duckdb.connect(str(out / "fleet.duckdb"), read_only=True)
     try:

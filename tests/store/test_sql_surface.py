@@ -26,6 +26,7 @@ from typer.testing import CliRunner
 
 from seatrial.cli import app
 from seatrial.common import resources
+from seatrial.run.jobs import RunOptions
 from seatrial.store import checks, db, queries, schema_doc
 
 REPO = Path(__file__).resolve().parents[2]
@@ -292,7 +293,7 @@ def test_trials_store_the_sidecar_date_loading_and_notes(con, tmp_path):
     side = vessel / "cargo-a-zz10-stbd.toml"
     side.write_text(side.read_text() + 'loading = "ballast, trim 1.2 m by the stern"\n')
     out = tmp_path / "out"
-    s = driver.run(driver.RunOptions(archive=archive, out=out, executor="serial", traces="none", gaps=False))
+    s = driver.run(RunOptions(archive=archive, out=out, executor="serial", traces="none", gaps=False))
     assert s.ingested == 1, s.rejects
     c = db.connect(out / "fleet.duckdb", read_only=True)
     try:

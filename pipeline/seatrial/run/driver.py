@@ -54,14 +54,9 @@ from seatrial.report.traces import DEFAULT_TRACE_POLICY, TRACE_NONE
 from seatrial.run.executor import LOCAL, SERIAL, LocalPool, executor_slots, make_executor
 from seatrial.run.jobs import RunOptions, RunSummary, TrialJob, TrialResult, VesselJob, VesselResult, VesselTrial
 from seatrial.run.lock import RunLock
-from seatrial.run.outcome import (  # noqa: F401  (EXIT_*, RunInterrupted, TEST_KILL_ENV: read here by the CLI and tests)
-    EXIT_CHECKS_FAILED,
+from seatrial.run.outcome import (
     EXIT_FATAL,
     EXIT_INTERRUPTED,
-    EXIT_OK,
-    EXIT_REJECTED,
-    EXIT_USAGE,
-    TEST_KILL_ENV,
     RunInterrupted,
     kill_hook,
     kill_point,
