@@ -23,6 +23,10 @@ from seatrial.run.executor import DEFAULT_EXECUTOR, EXECUTORS
 from seatrial.run.jobs import RunOptions
 from seatrial.run.outcome import EXIT_CHECKS_FAILED, EXIT_INTERRUPTED, EXIT_USAGE, RunInterrupted
 
+__all__ = ["DATA_OUT_HELP", "EXECUTOR_HELP", "FORMAT_OPT", "OUTPUT_OPT", "OUT_OPT", "PARAM_OPT", "STORAGE_OPTION_HELP",
+           "TRACES_HELP", "TRIAL_ARG", "charts", "check", "gaps", "main", "query", "report_cmd", "run", "show",
+           "simulate", "simulate_day", "sql_cmd", "trace"]
+
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="seatrial: sea-trial archives -> Nomoto K/T, Hasegawa's J, IMO checks, model gaps.")
 

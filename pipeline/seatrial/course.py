@@ -28,6 +28,12 @@ from seatrial.common.rows import finite_or_none
 from seatrial.physics import course_model as cm
 from seatrial.physics.grid import resample, uniform_grid
 
+__all__ = ["COLUMNS", "MAX_REL_HALF_WIDTH", "MAX_RUDDER_DEG", "MAX_SPEED_CHANGE", "MAX_WAVE_YAW_DEG", "MIN_CHANGES",
+           "MIN_CHANGE_DEG", "MIN_PIECE_S", "MIN_RUDDER_STD_DEG", "MIN_SPEED_MPS", "MIN_STRETCH_S",
+           "NORRBIN_GATE_T_PRIME", "NORRBIN_MIN_DBIC", "REASONS", "SETTLE_S", "Stretch", "VERDICTS",
+           "course_keeping_rows", "course_stretches", "fit_stretch", "heading_changes", "logged_changes", "stretch_row",
+           "wave_yaw_rms"]
+
 # --- stretches (module docstring) ---
 SETTLE_S = 60.0           # the start of a segment: the autopilot taking over [s]
 MAX_RUDDER_DEG = 20.0     # |rudder| beyond this is no course keeping (hand steering, a manoeuvre) [deg]

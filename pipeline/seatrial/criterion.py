@@ -25,6 +25,11 @@ from seatrial.physics import units as units_mod
 from seatrial.physics.grid import resample, uniform_grid
 from seatrial.vessel import Vessel
 
+__all__ = ["ASPECT_RATIO_ESTIMATE", "CRITERION_COLUMNS", "CriterionConfig", "DEFAULT_CONFIG", "DIAMETER_OVER_DRAUGHT",
+           "KAPPA_ESTIMATE", "MIN_RECORD_S", "SCOPES", "TABLE1_CB_EPSILON", "THRUST_OVER_WAKE", "VARIANTS",
+           "VesselCoefficients", "WF_COLUMNS", "record_criterion", "vessel_coefficients", "vessel_criterion",
+           "weighting_factors"]
+
 _log = logging.getLogger(__name__)
 
 # --- stated estimates for missing inputs (each recorded by name when used) ---

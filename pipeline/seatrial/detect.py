@@ -79,6 +79,15 @@ from seatrial.common.rows import row_value
 from seatrial.physics.imo import imo_verdict
 from seatrial.vessel import TrialMeta, Vessel
 
+__all__ = ["APPROACH_WINDOW_S", "CHARACTERISTIC_PERIODS", "COURSE_KEEPING_DEVIATION_DEG", "Detection",
+           "EARLY_ORDER_WARN_S", "EXTREME_BAND_MIN_DEG", "EXTREME_BAND_SIGMA", "EXTREME_SMOOTH_S", "LINE_FIT_MIN_S",
+           "LINE_FIT_SAMPLES", "MAX_LEVEL_SPREAD", "MIN_APPROACH_S", "MIN_APPROACH_SAMPLES", "MIN_PLATEAU_FRACTION",
+           "MIN_RUDDER_AMPLITUDE_DEG", "MIN_VALID_SAMPLES", "MIN_ZIGZAG_DEVIATION_DEG", "PLATEAU_TOL",
+           "RAMP_FIT_FRACTIONS", "RAMP_HYSTERESIS", "RUDDER_TOLERANCE", "STANDARD_ANGLES", "STANDARD_ANGLE_SNAP_DEG",
+           "STANDARD_TRIGGERS", "TRIGGER_EARLY_DEG", "TRIGGER_LATE_DEG", "TRIGGER_LATE_FRACTION", "TRIGGER_LATE_S",
+           "TRIGGER_ORDER_EARLY_DEG", "TRIGGER_SNAP_MAX_DEG", "XX_SNAP_DEG", "XX_SNAP_FRACTION", "detect_trial",
+           "side_of"]
+
 #: standard nominal rudder angles of zigzags [deg]: 10 and 20 at sea (IMO MSC.137(76) §5.3.3,
 #: the 10/10 and 20/20), 5 to 35 in steps of 5 in model basins (free-running model tests,
 #: ITTC 7.5-02-06-01; the tanker model tests of issue #12 run 5/1 to 35/5)

@@ -78,6 +78,9 @@ from seatrial.physics.nomoto import foh_coefficients
 from seatrial.physics.speed import full_scale_kt
 from seatrial.vessel import Vessel
 
+__all__ = ["K_PRIME_RANGE", "METHODS", "Scales", "T_PRIME_ABS_RANGE", "approach_speed_of", "identify_trial",
+           "implausible_reason", "output_error_fit", "trial_scales"]
+
 METHODS = ("journee_quick", "exact_match", "output_error")
 #: physical range of K' = K L/U [-] (module docstring for the sources)
 K_PRIME_RANGE = (0.05, 20.0)

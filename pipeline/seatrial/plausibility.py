@@ -34,7 +34,7 @@ import math
 
 import numpy as np
 
-from seatrial.physics.hull_regression import PREDICTION_FACTOR, prediction_reason, vessel_kt_ratio
+from seatrial.physics.hull_regression import prediction_reason, vessel_kt_ratio
 
 #: journee_quick's worst |error| of K and T in docs/journee_accuracy.md (18.1 %, 67.0 %), rounded up [-]
 QUICK_TOLERANCE = (0.20, 0.70)
@@ -202,4 +202,4 @@ def _used_span(detection) -> tuple[float, float] | None:
     return float(a), float(b) if b is not None else math.inf
 
 
-__all__ = ["PREDICTION_FACTOR", "check_estimates", "demote", "methods_disagree"]
+__all__ = ["check_estimates", "demote", "methods_disagree"]

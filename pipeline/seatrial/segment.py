@@ -52,6 +52,18 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.ndimage import maximum_filter1d, minimum_filter1d
 
+__all__ = ["APPROACH_RUDDER_BAND_DEG", "APPROACH_SMOOTH_S", "APPROACH_STRETCH_MAX_S", "APPROACH_WINDOW_S",
+           "APPROACH_YAW_RATE_BAND", "COURSE_KEEPING_HEADING_BAND_DEG", "COURSE_KEEPING_RUDDER_BAND_DEG",
+           "COURSE_KEEPING_STARTS", "HOLD_RANGE_DEG", "HOLD_WINDOW_S", "LEVEL_TOL_DEG", "MANOEUVRE_KINDS",
+           "MAX_CENTRE_FRACTION", "MAX_HOLE_PERIOD_FRACTION", "MAX_LEVEL_SPREAD", "MAX_ZIGZAG_PERIODS", "MAX_ZIGZAG_S",
+           "MERGE_GAP_S", "MERGE_LEVEL_DEG", "MERGE_LEVEL_FRACTION", "MIN_APPROACH_S", "MIN_COURSE_KEEPING_S",
+           "MIN_HALF_CYCLE_TURN_DEG", "MIN_PLATEAU_S", "MIN_RAMP_RATE_DEG_S", "MIN_REVERSAL_SWING_DEG",
+           "MIN_TURNING_RUDDER_DEG", "MIN_ZIGZAG_AMPLITUDE_DEG", "MIN_ZIGZAG_PLATEAUS", "Manoeuvre", "PRE_EXECUTE_S",
+           "RAMP_RATE_FRACTION", "RAMP_SLACK_S", "RAMP_SMOOTH_S", "REVERSAL_HEADING_FRACTION",
+           "REVERSAL_HEADING_TOL_DEG", "SPEED_STEADY_FRACTION", "STRETCH_KINDS", "Segmentation", "Stretch",
+           "TURNING_MIN_HEADING_CHANGE_DEG", "base_course", "held_mask", "largest_hole", "ramp_start",
+           "relative_change", "rudder_plateaus", "segment_record", "steady_approach"]
+
 # --- rudder plateaus (docs/conventions.md §4 "Stretches of a record") ---
 #: a sample is on a plateau when the rudder's range over HOLD_WINDOW_S about it is at most
 #: HOLD_RANGE_DEG [s, deg]: a ramp at the standard steering rate (2.32 deg/s, SOLAS II-1 Reg.

@@ -35,6 +35,10 @@ from seatrial.physics import turning as tp
 from seatrial.physics.speed import MEASURED, NOMINAL, ApproachSpeed
 from seatrial.vessel import TrialMeta, Vessel
 
+__all__ = ["MIN_POSITION_SHARE", "TRACE_PROPERTIES", "analyse_frame", "approach_speed", "frame_track",
+           "not_measured_text", "row_of", "trace_track", "turning_detection", "turning_events", "turning_rows",
+           "verdict_text"]
+
 #: a position column counts when at least this share of the window's samples is finite [-]
 MIN_POSITION_SHARE = 0.5
 

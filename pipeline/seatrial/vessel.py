@@ -41,6 +41,12 @@ from typing import Any
 from seatrial.common.errors import VesselConfigError
 from seatrial.physics.units import KNOT
 
+__all__ = ["ANGLE_RANGE_DEG", "Autopilot", "DATE_PATTERN", "DEPENDENT_REQUIRED", "DOC_BEGIN", "DOC_END", "Derivatives",
+           "FORMAT_NAME_PATTERN", "HULL_FORMS", "Key", "RUDDER_SIGNS", "Resistance", "SCHEMA_FILES", "SIDECAR_KEYS",
+           "SIDE_ALIASES", "TRIAL_KINDS", "TrialMeta", "VESSEL_KEYS", "VESSEL_TABLES", "Vessel",
+           "configuration_tables_markdown", "load_sidecar", "load_vessel", "parse_sidecar", "parse_vessel",
+           "schema_text", "sidecar_json_schema", "vessel_json_schema", "write_configuration_doc", "write_schemas"]
+
 HULL_FORMS = ("cargo", "tanker", "container", "ferry", "bulker", "roro", "naval", "other")
 RUDDER_SIGNS = ("starboard", "port")
 TRIAL_KINDS = ("zigzag", "course_keeping", "turning", "other")

@@ -237,7 +237,8 @@ def all_problems(mods: dict[str, Module]) -> list[str]:
     bad = []
     wanted: dict[str, set[str]] = {}
     for u in uses(mods):
-        wanted.setdefault(u.module, set()).add(u.name)
+        if _private(u.name) or u.name in mods[u.module].defined | mods[u.module].lazy:
+            wanted.setdefault(u.module, set()).add(u.name)  # (not a module's own __file__, __name__)
     for name, m in sorted(mods.items()):
         if m.all_ is None:
             if name in wanted:
@@ -256,13 +257,18 @@ def all_problems(mods: dict[str, Module]) -> list[str]:
 
 def _used_locally(m: Module, local: str) -> bool:
     word = re.compile(rf"\b{re.escape(local)}\b")
+    docstrings = {id(n.body[0].value) for n in ast.walk(m.tree)
+                  if isinstance(n, ast.Module | ast.ClassDef | ast.FunctionDef | ast.AsyncFunctionDef)
+                  and n.body and isinstance(n.body[0], ast.Expr) and isinstance(n.body[0].value, ast.Constant)}
+    in_all = {id(e) for n in ast.walk(m.tree) if isinstance(n, ast.Assign | ast.AugAssign)
+              for t in (n.targets if isinstance(n, ast.Assign) else [n.target])
+              if isinstance(t, ast.Name) and t.id == "__all__" for e in ast.walk(n.value)}
     for node in ast.walk(m.tree):
         if isinstance(node, ast.Name) and node.id == local:
             return True
-        if isinstance(node, ast.Constant) and isinstance(node.value, str) and word.search(node.value) \
-                and not (m.all_ and node.value == local):
-            # a string annotation ("Vessel"); a docstring mention counts too (a rare false pass)
-            return True
+        if isinstance(node, ast.Constant) and isinstance(node.value, str) and id(node) not in docstrings \
+                and id(node) not in in_all and word.search(node.value):
+            return True  # a string annotation ("Vessel")
     return False
 
 
@@ -306,7 +312,6 @@ def test_modules_with_an_api_have_a_true_all():
     assert all_problems(read_package()) == []
 
 
-@pytest.mark.xfail(reason="issue #20 item 4: the renames land module by module", strict=False)
 def test_no_reexport_hub():
     assert reexports(read_package()) == []
 
@@ -357,7 +362,7 @@ def test_rule_b_fails_without_a_true_all(tmp_path):
 def test_rule_c_fails_on_a_reexport(tmp_path):
     mods = _package(tmp_path, {
         "seatrial/x.py": "__all__ = ['f', 'g']\ndef f(): pass\ndef g(): pass\n",
-        "seatrial/hub.py": "from seatrial.x import f, g  # noqa: F401\n__all__ = ['f']\n",
+        "seatrial/hub.py": '"""Offers f and g."""\nfrom seatrial.x import f, g  # noqa: F401\n__all__ = ["f"]\n',
         "seatrial/z.py": "from seatrial.hub import f\nf()\n",
         "seatrial/w.py": "from seatrial.x import g\ng()\n",
     })

@@ -21,6 +21,7 @@ from pathlib import Path
 from seatrial.common.errors import as_write_error
 from seatrial.common.names import temp_path
 
+__all__ = ["atomic_write", "sha256_file", "write_bytes_atomic", "write_text_atomic"]
 
 def atomic_write(path: str | os.PathLike, write_fn: Callable[[Path], object]) -> Path:
     """Create ``path`` by ``write_fn(tmp)`` (which writes the whole file at ``tmp``), then

@@ -12,6 +12,7 @@ import pandas as pd
 
 from seatrial.common.resources import COLUMNS_TOML
 
+__all__ = ["Column", "column_names", "load_columns", "validate_frame"]
 
 @dataclass(frozen=True)
 class Column:

@@ -5,6 +5,9 @@ They subclass builtins (python-control style) so callers can catch ValueError.
 
 from __future__ import annotations
 
+__all__ = ["IdentificationError", "OutputFolderError", "OutputWriteError", "RunLockedError", "SeatrialError",
+           "TrialDataError", "VesselConfigError", "WRITE_ERRNOS", "WRITE_ERROR_TEXTS", "as_write_error", "os_strerror",
+           "write_error_cause"]
 
 class SeatrialError(Exception):
     """Base of every error the project raises on purpose."""

@@ -22,6 +22,9 @@ import sys
 import time
 from dataclasses import dataclass
 
+__all__ = ["FIELDS", "FORMATS", "JsonFormatter", "LogConfig", "TextFormatter", "configure", "current",
+           "ensure_configured", "set_quiet"]
+
 FORMATS = ("text", "json")
 #: structured fields a log call may pass in ``extra`` (kept in the JSON object)
 FIELDS = ("vessel", "trial", "path", "run_id", "exit_code", "files", "ingested", "rejected",

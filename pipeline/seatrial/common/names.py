@@ -13,6 +13,8 @@ import os
 import uuid
 from pathlib import Path
 
+__all__ = ["COMPONENT_BUDGET", "CSV_SUFFIXES", "NAME_MAX", "NMEA_SUFFIXES", "id_component", "temp_path"]
+
 #: suffixes of the trial logs ingest reads by content: NMEA 0183 text, and CSV (seatrial.ingest);
 #: here, not in seatrial.ingest, so the driver's archive scan does not import the parsers (and
 #: their compiled NMEA kernel, ~160 MB of numba/LLVM) into the driver process

@@ -19,6 +19,9 @@ from types import ModuleType
 
 from seatrial.common.errors import SeatrialError
 
+__all__ = ["ARCHIVE_FORMATS", "COLUMNS_TOML", "FORMATS_DIR", "MissingExtraError", "PACKAGE_DIR", "SCHEMAS_DIR",
+           "SQL_DIR", "data_dir", "find_format", "format_folders", "format_search_path", "import_extra"]
+
 #: the ``seatrial`` package folder (this file is ``seatrial/common/resources.py``)
 PACKAGE_DIR = Path(__file__).resolve().parent.parent
 

@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 
+__all__ = ["finite_or_none", "number_or_none", "row_value"]
 
 def finite_or_none(v) -> float | None:
     """``v`` as a Python float, or None when it is None, NaN or infinite."""

@@ -49,6 +49,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TypedDict, TypeGuard
 
+__all__ = ["BACKOFF_CAP_S", "BACKOFF_S", "BOTO_MAX_ATTEMPTS", "CHANGE_RETRIES", "CHUNK", "ObjectChanged", "ObjectInfo",
+           "READ_ATTEMPTS", "Read", "S3FS_RETRIES", "SCHEMES", "StorageError", "StorageOptions", "delete", "exists",
+           "filesystem", "head", "is_url", "join", "list_objects", "put_bytes", "read_bytes", "read_pinned", "retrying",
+           "sha256_pinned", "split", "write_atomic"]
+
 log = logging.getLogger(__name__)
 
 SCHEMES = ("s3://",)

@@ -27,6 +27,9 @@ from __future__ import annotations
 
 import numpy as np
 
+__all__ = ["GYRO_BAND_DEG", "INDICATOR_DEG", "SEPARATE", "asymmetry_causes", "drift_causes", "gyro_limit_deg_min",
+           "is_model_test", "setting_text"]
+
 GYRO_BAND_DEG = 4.0  # +-2 deg (dynamic error +-1 deg x sec 60 deg): at most 4 deg of drift over a record
 INDICATOR_DEG = (0.5, 1.5)  # rudder indicator accuracy near midships, at hard over (Sperry 1995)
 SEPARATE = ("a logged wind (MWV/MWD, or wind columns of the export)", "a second run of each zigzag the "

@@ -25,6 +25,9 @@ from seatrial.physics import effects as fx
 from seatrial.physics.gap_fit import profile_interval
 from seatrial.physics.gap_model import Fit, Trial
 
+__all__ = ["COMBINATIONS", "DIFFER_REL", "PROFILE_REL_SE", "RIDGE_CORR", "UNITS", "Z95", "correlations", "estimates",
+           "identified", "record_length", "ridge"]
+
 Z95 = 1.96
 PROFILE_REL_SE = 0.2  # the Hessian's interval is checked against the profile above this relative se
 DIFFER_REL = 0.2  # the profile interval is reported when an end differs by more than this of the Hessian's half-width

@@ -10,6 +10,7 @@ import numpy as np
 
 from seatrial.physics.gap_model import Fit, Trial
 
+__all__ = ["concentration", "half_cycle_metrics", "rms_all", "trial_gap", "trial_gaps"]
 
 def half_cycle_metrics(tr: Trial, psi_model: np.ndarray) -> list[dict]:
     out = []

@@ -22,6 +22,9 @@ from seatrial.gaps.search import BIC_THRESHOLD, TIE_BIC, SearchStep
 from seatrial.physics.gap_fit import ALPHA_R2_BOUNDS, MIN_RSS_REDUCTION
 from seatrial.physics.gap_model import Trial
 
+__all__ = ["asymmetry_text", "fmt_estimate", "fmt_param", "kt_text", "narrative_text", "speed_line",
+           "speed_loss_verdict", "step_line"]
+
 #: printed to 4 significant digits (K, T and their combinations; effect parameters by their se)
 _FOUR_DIGITS = ("K", "T", "K/T", "1/T", "alpha/T")
 

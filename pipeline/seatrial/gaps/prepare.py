@@ -20,6 +20,9 @@ from seatrial.physics.gap_model import Trial
 from seatrial.physics.speed import approach_speed
 from seatrial.physics.wind import Windage, windage_of
 
+__all__ = ["FIT_DT_S", "MAX_FIT_TRIALS", "VesselTrials", "approach_summary", "at_full_scale", "choose_fit_trials",
+           "half_cycles", "prepare_trial", "prepare_vessel"]
+
 FIT_DT_S = 1.0  # fit grid [s]: heading dynamics with T >= 10 s need no more; gaps are validated at the logged rate
 MAX_FIT_TRIALS = 8  # zigzags a vessel's model is fitted on; the others are evaluated with it (cost)
 

@@ -21,6 +21,7 @@ if TYPE_CHECKING:
     from seatrial.gaps.prepare import VesselTrials
     from seatrial.gaps.search import SearchStep
 
+__all__ = ["build_rows", "on_frame", "param_json", "rows_for", "trial_params", "vessel_context"]
 
 _UNITS = {"K": "1/s", "T": "s"}
 for _e in fx.EFFECTS.values():

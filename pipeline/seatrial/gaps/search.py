@@ -30,6 +30,10 @@ from seatrial.physics.gap_fit import (
 )
 from seatrial.physics.gap_model import Fit, Spec, Trial
 
+__all__ = ["AMPLITUDE_EFFECTS", "BIC_THRESHOLD", "CI_GATE", "MAX_STEPS", "MIN_ORDER_AMPLITUDES", "MIN_ORDER_TRIALS",
+           "MIN_WIND_TRIALS", "ORDER_RHO", "SearchStep", "TIE_BIC", "drift_order", "evaluate_held", "fit_base",
+           "forward_select", "search_steps"]
+
 BIC_THRESHOLD = -10.0
 MAX_STEPS = 4
 TIE_BIC = 10.0  # dBIC difference below which two candidates are indistinguishable

@@ -25,6 +25,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+__all__ = ["WARM_UP_TEXT", "common_scan", "line_capacity", "scan_into", "warm_up", "workspace"]
+
 # 1 for the bytes the line scan stops at (LF, CR, "$", "!", ","), 0 for the others
 _CLASS = np.zeros(256, dtype=np.uint8)
 _CLASS[[10, 13, 36, 33, 44]] = 1

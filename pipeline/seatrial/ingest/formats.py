@@ -48,6 +48,9 @@ from seatrial.common.errors import TrialDataError
 from seatrial.common.resources import find_format, format_folders
 from seatrial.physics.units import KNOT
 
+__all__ = ["CANONICAL_CSV_COLUMNS", "ColumnSpec", "FormatSpec", "TARGETS", "TimeSpec", "UNITS", "WIND_TARGETS",
+           "load_format", "parse_format"]
+
 # unit name -> (quantity, factor to the canonical unit)
 UNITS: dict[str, tuple[str, float]] = {
     "deg": ("angle", 1.0),

@@ -81,6 +81,8 @@ from seatrial.ingest.nmea_general import general_lines, with_general
 from seatrial.ingest.nmea_lines import CompactLines, Lines, SentenceTable
 from seatrial.physics.units import KM_PER_NMI
 
+__all__ = ["COMPILED", "COMPILED_ERROR", "NmeaParse", "SENTENCES", "general_parse", "nmea_checksum", "parse_nmea",
+           "parse_nmea_chunks"]
 
 def _code(name: bytes) -> int:
     return (name[0] << 16) | (name[1] << 8) | name[2]

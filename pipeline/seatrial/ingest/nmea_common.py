@@ -19,6 +19,8 @@ from seatrial.ingest.nmea_decode import (
 from seatrial.ingest.nmea_general import general_lines, with_general
 from seatrial.ingest.nmea_lines import Lines, SentenceTable
 
+__all__ = ["BLOCK_BYTES", "block_lines", "line_blocks"]
+
 _DOLLAR, _BANG, _STAR, _COMMA, _BSLASH, _NL, _CR = 36, 33, 42, 44, 92, 10, 13
 
 

@@ -16,6 +16,8 @@ from seatrial.ingest.nmea_decode import (
 )
 from seatrial.ingest.nmea_lines import Lines, SentenceTable
 
+__all__ = ["common_lines_compiled"]
+
 _DOLLAR, _BANG, _STAR, _COMMA, _BSLASH, _NL, _CR = 36, 33, 42, 44, 92, 10, 13
 
 

@@ -10,6 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 
+__all__ = ["LOW_BYTES", "POW10_F", "PrefixXor", "byte_at", "days_from_civil", "ddmm_to_deg", "hex2", "hms_to_s",
+           "iso_seconds", "next_pos", "parse_decimal", "parse_decimal_matrix", "prev_pos", "words_at"]
+
 _HEX = np.full(256, -1, dtype=np.int16)
 for _i, _c in enumerate(b"0123456789ABCDEF"):
     _HEX[_c] = _i

@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+__all__ = ["CompactLines", "Lines", "SentenceTable"]
 
 @dataclass(frozen=True)
 class SentenceTable:

@@ -26,6 +26,12 @@ from seatrial.ingest.wind import WIND_COLUMNS, clean_wind
 from seatrial.physics.grid import uniform_grid
 from seatrial.vessel import Vessel
 
+__all__ = ["GAP_FACTOR", "HEADING_RANGE_DEG", "MAX_BAD_SAMPLE_FRACTION", "MAX_GAP_FRACTION", "MAX_RUDDER_DEG",
+           "MAX_SPEED_MPS", "MAX_SWAPPED_FRACTION", "MAX_TIME_S", "MAX_YAW_RATE_DEG_S", "MIN_DURATION_S", "MIN_SAMPLES",
+           "MIN_YAW_RESPONSE_LAG_S", "RADIAN_HEADING_SWING_DEG", "RADIAN_RUDDER_PEAK", "RUDDER_ACTIVITY_DEG",
+           "RUDDER_SIGN_CORR", "RawSignals", "UNIT_RATIO_LIMITS", "YAW_RESPONSE_LAG_LV", "best_lagged_correlation",
+           "nomoto_rudder_gain", "normalize", "yaw_response_time_s"]
+
 # |t| beyond this [s] (since 1970 or since the record's start) is no time: about the year 5000;
 # a column at 1e17 had overflowed the microsecond stamps (a RuntimeWarning, then an internal error)
 MAX_TIME_S = 1e11

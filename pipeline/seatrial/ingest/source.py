@@ -23,6 +23,9 @@ import numpy as np
 
 from seatrial.common.errors import TrialDataError
 
+__all__ = ["BINARY_CONTROL_FRACTION", "CHUNK_BYTES", "DEFAULT_MAX_LOG_BYTES", "HEAD_BYTES", "LogSource",
+           "UTF16_NUL_FRACTION", "line_chunks", "split_at_line_ends", "utf16_encoding"]
+
 CHUNK_BYTES = 8 << 20  # a piece of the file read at a time, and about the size of a parsed chunk
 HEAD_BYTES = 65536  # the first bytes of the text that decide an empty or binary file
 # The size limit of one trial log [bytes]: a 15-minute 10 Hz NMEA trial is 1.5 MB, a day of it

@@ -17,6 +17,7 @@ from seatrial.common.errors import TrialDataError
 from seatrial.ingest.formats import CANONICAL_CSV_COLUMNS, UNITS, WIND_TARGETS, FormatSpec
 from seatrial.ingest.normalize import RawSignals
 
+__all__ = ["TabularRead", "read_canonical_csv", "read_with_format"]
 
 @dataclass
 class TabularRead:

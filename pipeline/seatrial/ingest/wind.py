@@ -29,6 +29,9 @@ import numpy as np
 
 from seatrial.physics.units import KNOT
 
+__all__ = ["MAX_WIND_MPS", "MWV_UNITS", "WIND_COLUMNS", "clean_wind", "decode_mwd", "decode_mwv", "nmea_wind",
+           "relative_angle"]
+
 #: speed units of MWV field 4 -> factor to m/s
 MWV_UNITS = {ord("M"): 1.0, ord("N"): KNOT, ord("K"): 1.0 / 3.6, ord("S"): 1609.344 / 3600.0}
 #: the raw-signal / frame names of the wind columns

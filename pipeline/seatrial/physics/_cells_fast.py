@@ -28,6 +28,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+__all__ = ["cell_means", "etd_rate_cubic", "etd_rate_cubic1", "etd_rate_linear", "first_order_cells",
+           "first_order_rows", "second_order_cells", "warm_up"]
 
 # one compiled loop nest, kept whole (C901 waived): split into functions, numba compiles
 # separate calls and the hot loop loses its fusion

@@ -24,6 +24,8 @@ from typing import Any
 
 import numpy as np
 
+__all__ = ["LOG_2PI", "expm", "kalman_loglike"]
+
 LOG_2PI = math.log(2.0 * math.pi)
 
 

@@ -17,6 +17,9 @@ import os
 import numpy as np
 from scipy.signal import lfilter
 
+__all__ = ["COMPILED_ERROR", "cell_average", "compiled_kernels", "cumulative_integral", "etd_cells",
+           "second_order_split", "simulate_cells", "simulate_cells_second_order"]
+
 #: The compiled recurrences (:mod:`seatrial.physics._cells_fast`): None until the first call of a
 #: core (:func:`compiled_kernels`), then the module, or False when numba is not there, cannot compile, or
 #: ``SEATRIAL_CELLS_NUMPY=1`` is set (the NumPy path below, the same numbers bit for bit).

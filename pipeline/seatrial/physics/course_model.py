@@ -45,6 +45,10 @@ from scipy.signal import butter, sosfiltfilt
 
 from seatrial.physics._course_fast import expm, kalman_loglike
 
+__all__ = ["AGREE_FACTOR", "CHI2_95", "COARSE_DT_S", "Fit", "K_PRIME_BOUNDS", "ModelSpec", "NORRBIN_RATE_CUTOFF_HZ",
+           "PARAMS", "Scale", "StretchData", "T_PRIME_BOUNDS", "Z95", "bounds", "fit", "free_params", "hessian",
+           "loglike", "profile_interval", "starts", "system"]
+
 #: the filter's sample interval: faster records are filtered on this grid [s]
 COARSE_DT_S = 1.0
 #: chi-square(1) 95 % quantile: the profile-likelihood interval 2 (l_max - l) <= 3.841

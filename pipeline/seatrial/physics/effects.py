@@ -69,6 +69,9 @@ from seatrial.physics.cells import (
 )
 from seatrial.physics.nomoto import check_uniform, simulate_heading
 
+__all__ = ["EFFECTS", "EFFECT_NAMES", "EffectInfo", "ParamInfo", "delay_signal", "heading_drift", "simulate_dead_time",
+           "simulate_extended", "simulate_norrbin", "simulate_second_order", "simulate_speed_loss", "wave_yaw"]
+
 # --------------------------------------------------------------------------------------
 # Descriptions
 # --------------------------------------------------------------------------------------

@@ -34,6 +34,10 @@ from seatrial.physics.gap_model import (
     trial_row,
 )
 
+__all__ = ["ALPHA_R2_BOUNDS", "AT_BOUND_REL", "COARSE_MAX_S", "K_PRIME_BOUNDS", "MIN_RSS_REDUCTION", "POLISH_NFEV",
+           "PROFILE_CRIT", "PROFILE_NFEV", "PROFILE_REFITS", "T_PRIME_BOUNDS", "base_start", "evaluate", "fit_model",
+           "mean_half_cycle", "noise_q", "profile_interval", "search_bounds", "start_for", "whiten"]
+
 # least_squares' ``workers`` map (scipy >= 1.16; pyproject allows 1.13): without it every
 # forward-difference copy is simulated (the same Jacobian to round-off, see Problem.fd_map)
 _LSQ_WORKERS = "workers" in inspect.signature(least_squares).parameters

@@ -19,6 +19,8 @@ import numpy as np
 from seatrial.physics import cells as _cells
 from seatrial.physics import effects as fx
 
+__all__ = ["DR_SPAN_REL", "Fit", "LIN_CACHE", "MAX_SUBSTEPS", "Problem", "Spec", "Trial", "trial_row"]
+
 # the compiled cell cores (seatrial.physics._cells_fast: numba compiles or loads them from its cache
 # here, once per process; the executor's workers import the stages at start, so no vessel pays for
 # it). Without numba, or with SEATRIAL_CELLS_NUMPY=1, the NumPy cores run: the same numbers.

@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 
+__all__ = ["resample", "uniform_grid"]
 
 def uniform_grid(t0: float, t1: float, dt: float) -> np.ndarray:
     """The instants ``t0 + k dt`` [s], k = 0 .. floor((t1 - t0) / dt): from t0 up to t1.

@@ -36,6 +36,13 @@ from scipy.signal import butter, sosfiltfilt
 
 from seatrial.physics.units import G as G_ACC  # standard gravity [m/s^2]
 
+__all__ = ["CONSTRAINTS", "CriterionTerms", "DEFAULT_KP", "DEFAULT_ZETA", "LAMBDA1", "NU_BASIN", "NU_SEA",
+           "PredictedCriterion", "ScaledResistance", "TABLE1", "Table1Model", "WAVE_CUTOFF_HZ", "WAVE_FILTER_ORDER",
+           "WeightingFactors", "YawDisturbance", "clarke_added_mass", "criterion", "default_pd_gains", "fujii_f_alpha",
+           "ittc57_cf", "lqr_autopilot", "lqr_cost_trace", "mumford_wetted_surface", "nondimensional_mass",
+           "predicted_criterion_pd", "propeller_loading", "r_uu_from_ct", "resistance_dd", "resistance_rr",
+           "scale_r_uu", "watanabe_form_factor", "wave_filter_yaw_rate", "weighting_factors"]
+
 NU_BASIN = 1.14e-6  # kinematic viscosity of the model basin (fresh water ~15 degC) [m^2/s]
 NU_SEA = 1.19e-6  # kinematic viscosity of sea water (15 degC, ITTC) [m^2/s]
 

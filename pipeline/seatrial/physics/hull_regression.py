@@ -42,6 +42,9 @@ from __future__ import annotations
 
 import math
 
+__all__ = ["A_H", "CALIBRATION", "DEFAULT_ASPECT_RATIO", "PREDICTION_FACTOR", "RADIUS_OF_GYRATION", "X_H", "X_R",
+           "clarke_derivatives", "predicted_kt_ratio", "prediction_reason", "vessel_kt_ratio"]
+
 #: a first-order fit's K'/T' over the model's initial yaw-acceleration gain (module docstring) [-]
 CALIBRATION = 0.5
 #: K'/T' beyond this factor of the prediction, either way, is not plausible [-]. Ships at their

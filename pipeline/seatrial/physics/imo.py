@@ -16,6 +16,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+__all__ = ["ImoVerdict", "STEERING_RATE_DEG_S", "imo_verdict", "overshoot_limits", "zigzag_label"]
+
 #: steering-gear rate |d delta/dt| [deg/s] of the zigzag standards: SOLAS II-1 Reg. 29.3.2
 #: (rudder from 35 deg one side to 30 deg the other in 28 s: 65/28 = 2.32 deg/s), the rate
 #: MSC/Circ.1053 assumes; the default of every simulated zigzag (2.32 as written)

@@ -62,6 +62,10 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+__all__ = ["BLOCK_COEFFICIENT", "DESIGN_SPEED_KN", "KVLCC2", "KempfZigzag", "MMGRun", "MMGShip", "accelerations",
+           "hull_forces", "kempf_controller", "propeller_force", "propeller_revolution", "rudder_forces", "scalar_rhs",
+           "simulate", "turning_indices"]
+
 DESIGN_SPEED_KN = 15.5  # KVLCC2 design speed (Y&Y Table 1; SIMMAN 2008)
 
 

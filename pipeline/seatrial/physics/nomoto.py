@@ -24,6 +24,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.signal import lfilter
 
+__all__ = ["check_uniform", "foh_coefficients", "simulate_heading"]
 
 def check_uniform(t: np.ndarray) -> float:
     t = np.asarray(t, dtype=float)

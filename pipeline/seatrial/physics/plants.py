@@ -20,6 +20,9 @@ from seatrial.physics.cells import second_order_split
 from seatrial.physics.nomoto import check_uniform, simulate_heading
 from seatrial.physics.zigzag import LinearNomoto
 
+__all__ = ["CourseUnstablePlant", "DeadTimePlant", "DelayedInputPlant", "DisturbedPlant", "HeadingDriftPlant",
+           "NeutralRudderPlant", "NorrbinPlant", "OutputDisturbancePlant", "PLANT_EFFECTS", "Plant", "SecondOrderPlant",
+           "SpeedLossPlant", "WaveYawPlant", "WindPlant", "apparent_wind", "make_plant", "spiral_loop_half_width"]
 
 class Plant(Protocol):
     """The plant interface of :mod:`seatrial.physics.zigzag` (module docstring): the state is

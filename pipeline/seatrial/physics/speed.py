@@ -21,6 +21,9 @@ import numpy as np
 
 from seatrial.physics.units import KNOT as KNOT_MPS
 
+__all__ = ["ApproachSpeed", "MEASURED", "MIN_MEASURED_SPEED_MPS", "NOMINAL", "POSITION_AGREEMENT", "UNIT_FACTORS",
+           "UNIT_FACTOR_TOLERANCE", "approach_speed", "full_scale_kt", "speed_from_positions", "unit_mismatch"]
+
 #: a mean speed at or below this is no ship's approach (a logger writing 0 for "no fix") [m/s]
 MIN_MEASURED_SPEED_MPS = 0.05
 

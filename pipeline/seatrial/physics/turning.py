@@ -41,6 +41,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+__all__ = ["ADVANCE_LIMIT_L", "APPROACH_SPEED_LV", "EARTH_A_M", "EARTH_E2", "HEADING_FIT_LV",
+           "INITIAL_TURNING_HEADING_DEG", "INITIAL_TURNING_LIMIT_L", "INITIAL_TURNING_RUDDER_DEG",
+           "MIN_TURNING_RUDDER_DEG", "PLATEAU_BRIDGE_S", "PLATEAU_TOL", "RAMP_FIT_FRACTIONS", "RAMP_FLAT_S",
+           "RAMP_RISE_DEG", "RAMP_STEP_DEG", "RAMP_STEP_FRACTION", "RUDDER_SNAP_DEG", "RudderHold",
+           "STANDARD_RUDDER_DEG", "STEADY_APPROACH_R_PRIME", "STEADY_ARC_DEG", "STEADY_MIN_START_DEG", "STEADY_TOL",
+           "TACTICAL_DIAMETER_LIMIT_L", "TRACK_HEADING", "TRACK_NONE", "TRACK_POSITIONS", "TRACK_STEP_LV", "TRACK_UV",
+           "TURNING_RUDDER_DEG", "TurningTest", "TurningVerdict", "analyse_turning", "dead_reckoning", "earth_radii",
+           "fit_circle", "geodetic_to_local", "held_rudder", "initial_turning_verdict", "local_to_geodetic",
+           "nominal_rudder", "turning_ability_verdict"]
+
 # --- IMO MSC.137(76) §5.3 (module docstring) ---
 #: the turning circle's rudder angle [deg] (§4.2.2)
 TURNING_RUDDER_DEG = 35.0

@@ -13,6 +13,8 @@ References
 
 from __future__ import annotations
 
+__all__ = ["G", "KM_PER_NMI", "KNOT"]
+
 #: one knot [m/s] (exact: 1852 m per hour)
 KNOT = 1852.0 / 3600.0
 #: kilometres per nautical mile [km] (exact): km/h / KM_PER_NMI = kn (NMEA VTG, VHW)

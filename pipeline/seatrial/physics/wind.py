@@ -42,6 +42,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+__all__ = ["AF_OVER_LB", "AL_OVER_L2", "A_H", "BLENDERMANN", "ESTIMATE_FACTOR", "ESTIMATE_FACTOR_OTHER",
+           "ESTIMATE_SOURCE", "HULL_FORM_TYPE", "RHO_AIR", "RHO_FRESH", "RHO_SEA", "UR_OVER_U", "Windage", "X_DELTA",
+           "clarke_xv_prime", "windage_of"]
+
 RHO_AIR = 1.225  # [kg/m^3] ISA sea level, 15 C
 RHO_SEA, RHO_FRESH = 1025.0, 1000.0  # [kg/m^3]: a ship; a model basin or pond
 

@@ -27,6 +27,7 @@ import numpy as np
 from seatrial.physics.imo import STEERING_RATE_DEG_S
 from seatrial.physics.nomoto import simulate_heading
 
+__all__ = ["LinearNomoto", "ZigzagSim", "simulate_zigzag"]
 
 @dataclass(frozen=True)
 class LinearNomoto:

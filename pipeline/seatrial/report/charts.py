@@ -23,6 +23,8 @@ import pandas as pd
 
 from seatrial.physics.journee import correction_coefficients, event_zigzag, ideal_relations, zigzag_characteristics
 
+__all__ = ["KT_GRID", "T_RATE_GRID", "coefficient_table", "make_charts"]
+
 KT_GRID = np.round(np.geomspace(0.1, 50.0, 22), 6)
 T_RATE_GRID = (50.0, 100.0, 200.0, 400.0, 1000.0)  # T |delta_dot| [deg]
 

@@ -29,10 +29,9 @@ import typer
 from seatrial.common.atomic import atomic_write
 from seatrial.common.errors import SeatrialError
 from seatrial.report import fleet_figures
-from seatrial.report.fleet_data import LOADING_COLUMNS, UNKNOWN_LOADING, ReportData, is_missing, load_report_data
+from seatrial.report.fleet_data import UNKNOWN_LOADING, ReportData, is_missing, load_report_data
 
-__all__ = ["LOADING_COLUMNS", "SECTIONS", "UNKNOWN_LOADING", "ReportData", "load_report_data", "render_html",
-           "report_command", "write_report"]
+__all__ = ["REPORT_DIR", "REPORT_NAME", "SECTIONS", "draw_figures", "render_html", "report_command", "write_report"]
 
 REPORT_DIR = "report"
 REPORT_NAME = "index.html"

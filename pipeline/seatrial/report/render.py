@@ -10,6 +10,9 @@ import pandas as pd
 
 from seatrial.physics.imo import zigzag_label
 
+__all__ = ["ID_NAMES", "WARNINGS_SHOWN", "WRAP", "WRAP_MIN", "cell_len_title", "is_free_text", "is_id_column",
+           "kt_speed_cells", "layout", "log_warnings", "one_line", "print_digest", "print_frame", "print_gaps",
+           "print_run", "print_tables", "warning_fields"]
 
 def _fmt(v, nd=3):
     if v is None or (isinstance(v, float) and math.isnan(v)) or v is pd.NA:

@@ -13,6 +13,7 @@ import numpy as np
 
 from seatrial.physics.imo import zigzag_label
 
+__all__ = ["fmt_value", "properties_markdown"]
 
 def fmt_value(v) -> str:
     if v is None:

@@ -41,6 +41,9 @@ from seatrial.report.trace_doc import properties_markdown
 if TYPE_CHECKING:
     from rerun.components import MarkerShapeLike
 
+__all__ = ["APPLICATION_ID", "CURVE_HZ", "MAP_POSITIONS_HZ", "TIMELINE", "UTC_TIMELINE", "curve_rows",
+           "imo_limit_lines", "imo_verdict_text", "recording_id", "write_trace"]
+
 APPLICATION_ID = "seatrial"
 TIMELINE = "time"
 UTC_TIMELINE = "utc"

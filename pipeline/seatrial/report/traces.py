@@ -78,6 +78,12 @@ from seatrial.report.trace_write import (
     UTC_TIMELINE,
 )
 
+__all__ = ["BLUEPRINT_NAME", "DEFAULT_TRACE_POLICY", "FLAGGED_PER_VESSEL", "GAP_FLAG_DEG", "TRACE_ALL", "TRACE_FLAGGED",
+           "TRACE_NONE", "TRACE_POLICIES", "TraceCandidate", "ViewerUnavailableError", "WEB_HOST",
+           "ZIGZAG_VIEW_CONTENTS", "blueprint_for", "free_port", "open_viewer", "read_trace", "select_traces",
+           "should_trace", "trace_path", "trace_rel_path", "viewer_command", "viewing_advice", "web_viewer_command",
+           "web_viewer_url", "write_blueprint"]
+
 # `--traces` of `seatrial run` / `seatrial gaps` (``should_trace``): no trace, traces of the
 # flagged trials only, a trace of every trial.
 TRACE_NONE, TRACE_FLAGGED, TRACE_ALL = "none", "flagged", "all"

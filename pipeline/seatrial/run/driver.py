@@ -73,6 +73,10 @@ from seatrial.store import db
 from seatrial.store.db import DB_NAME, transaction
 from seatrial.vessel import Vessel
 
+__all__ = ["SUMMARY_NAME", "WorkerLostError", "check_output_folder", "data_out_of", "normalized_problem",
+           "process_trial_batch", "process_vessel_checked", "remove_partial_files", "run", "run_archive", "run_gaps",
+           "write_table"]
+
 log = logging.getLogger(__name__)
 
 SUMMARY_NAME = "run_summary.json"  # OUT/run_summary.json: the last run's RunSummary as JSON

@@ -19,6 +19,10 @@ from collections.abc import Callable, Iterator
 from concurrent.futures import Executor, Future, ProcessPoolExecutor
 from typing import ParamSpec, TypeVar
 
+__all__ = ["BLAS_THREAD_VARS", "DASK", "DEFAULT_EXECUTOR", "EXECUTORS", "LOCAL", "LOCAL_CLUSTER_CONFIG", "LocalPool",
+           "PRELOAD", "SAFE_PATH_VARS", "SERIAL", "SerialExecutor", "WATCH_INTERVAL_S", "default_workers",
+           "executor_slots", "import_stages", "make_executor", "watch_driver"]
+
 _P = ParamSpec("_P")
 _T = TypeVar("_T")
 

@@ -27,6 +27,9 @@ from seatrial.report.traces import DEFAULT_TRACE_POLICY
 from seatrial.run.executor import DEFAULT_EXECUTOR
 from seatrial.vessel import TrialMeta, Vessel
 
+__all__ = ["OUTPUT_LAYOUT", "RunOptions", "RunSummary", "TrialJob", "TrialResult", "VesselJob", "VesselResult",
+           "VesselTrial"]
+
 # Version of what a trial's outputs look like (part of every trial's config hash, so a
 # change re-analyses each trial once): 2 = Parquet rows carry vessel_id and trial_id;
 # 3 = schema 4 (measured trigger, approach speed, full-scale K, T); 4 = schema 5 (course-keeping

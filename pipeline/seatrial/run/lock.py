@@ -20,6 +20,8 @@ from pathlib import Path
 
 from seatrial.common.errors import RunLockedError, as_write_error
 
+__all__ = ["LOCK_NAME", "RunLock", "is_seatrial_command", "proc_cmdline", "proc_start_ticks"]
+
 LOCK_NAME = ".seatrial.lock"
 
 

@@ -27,6 +27,9 @@ import seatrial.segment as segment
 from seatrial.common.rows import row_value
 from seatrial.vessel import TrialMeta, Vessel
 
+__all__ = ["ID_SEPARATOR", "Unit", "manoeuvre_trial_id", "segment_frame", "sidecar_warning", "stretch_rows",
+           "turning_detection", "units_of", "window_frame"]
+
 #: the separator of a manoeuvre's order and kind in its trial id (``day1#2-turning``)
 ID_SEPARATOR = "#"
 

@@ -23,6 +23,9 @@ from seatrial.version import __version__
 if TYPE_CHECKING:
     from seatrial.run.jobs import RunSummary
 
+__all__ = ["EXIT_CHECKS_FAILED", "EXIT_FATAL", "EXIT_INTERRUPTED", "EXIT_OK", "EXIT_REJECTED", "EXIT_USAGE",
+           "RunInterrupted", "TEST_FILL_ENV", "TEST_KILL_ENV", "TEST_WORKER_KILL_ENV", "TEST_WORKER_SLEEP_ENV",
+           "kill_hook", "kill_point", "record_run", "run_exit_code", "sigterm_raises", "utc_now", "worker_point"]
 
 # Exit codes of `seatrial run` (documented in `seatrial run --help` and ARCHITECTURE.md
 # "Commands"). When several apply, the highest wins (4 over 3).

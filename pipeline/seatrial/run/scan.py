@@ -29,6 +29,8 @@ from seatrial.vessel import TrialMeta, Vessel, load_sidecar, load_vessel
 if TYPE_CHECKING:
     from seatrial.common.storage import ObjectInfo
 
+__all__ = ["ArchiveEntry", "ArchiveError", "TRIAL_SUFFIXES", "assign_trial_ids", "bytes_or_empty", "io_reason",
+           "scan_archive"]
 
 class ArchiveError(SeatrialError, FileNotFoundError):
     """The archive folder is missing or unreadable (a fatal error: exit code 1)."""

@@ -27,6 +27,8 @@ from seatrial.run.scan import TRIAL_SUFFIXES, ArchiveEntry, ArchiveError, assign
 from seatrial.version import __version__
 from seatrial.vessel import TrialMeta, Vessel, parse_sidecar, parse_vessel
 
+__all__ = ["CACHE_DIR", "ConfigCache", "scan_store"]
+
 CACHE_DIR = ".store-cache"  # OUT/<this>: the archive's config files by URL and ETag (driver only)
 
 

@@ -35,6 +35,10 @@ from seatrial.report.traces import TRACE_NONE
 from seatrial.run.jobs import TrialJob, TrialResult, VesselJob, VesselResult
 from seatrial.vessel import TrialMeta, Vessel
 
+__all__ = ["DETECTION_KEY", "ID_COLUMNS", "detection_from_json", "detection_to_json", "normalized_rel_path",
+           "process_trial", "process_trials", "process_vessel", "read_normalized", "read_trial", "stored_detection",
+           "write_parquet_atomic"]
+
 ID_COLUMNS = ("vessel_id", "trial_id")
 
 

@@ -17,6 +17,9 @@ from seatrial.store.db import transaction
 if TYPE_CHECKING:
     from seatrial.run.jobs import RunSummary
 
+__all__ = ["ResultBuffer", "TRIAL_CHILD_TABLES", "delete_trials", "delete_vessel_results", "trial_owners",
+           "write_results"]
+
 log = logging.getLogger("seatrial.run.driver")  # a vessel's "analysed" record is the driver's
 
 TRIAL_CHILD_TABLES = ("zigzag_periods", "zigzag_characteristics", "kt_estimates", "turning_tests",

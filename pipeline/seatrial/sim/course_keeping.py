@@ -32,6 +32,8 @@ from seatrial.physics.zigzag import LinearNomoto
 from seatrial.sim.schedules import course_change_schedule
 from seatrial.sim.simulate import DEFAULT_START, TrialRecord, simulate_course_keeping_record
 
+__all__ = ["MMGAutopilot", "N_WAVES", "SEA_STATES", "SeaState", "linear_plant", "mmg_course_keeping",
+           "sea_state_kwargs", "simulate_stretch"]
 
 class SeaState(TypedDict):
     """One entry of :data:`SEA_STATES` (units there)."""

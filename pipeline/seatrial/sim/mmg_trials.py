@@ -27,6 +27,9 @@ from seatrial.physics.units import KNOT
 from seatrial.sim.rawwriters import WRITERS, write_sidecar, write_vessel_toml
 from seatrial.sim.simulate import DEFAULT_START, TrialRecord, sensor_readings, track_by_dead_reckoning
 
+__all__ = ["DEFAULT_NOISE", "NO_NOISE", "kvlcc2", "mmg_turning_run", "mmg_zigzag", "mmg_zigzag_record",
+           "mmg_zigzag_run", "record_frame", "run_record", "vessel_dict", "write_mmg_trial"]
+
 # sensor noise of seatrial.sim.simulate.simulate_zigzag_record's defaults (1 sigma; resolutions)
 DEFAULT_NOISE = dict(heading_noise_deg=0.05, heading_quant_deg=0.1, rudder_noise_deg=0.05,
                      rudder_quant_deg=0.1, rot_noise=0.5, rot_quant=0.1, speed_noise_kn=0.02)

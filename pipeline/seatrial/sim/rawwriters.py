@@ -24,6 +24,8 @@ from seatrial.common.atomic import write_bytes_atomic
 if TYPE_CHECKING:
     from seatrial.sim.simulate import TrialRecord
 
+__all__ = ["BRIDGELOG_HEADER", "DECIMALS", "DEFAULT_TALKERS", "WRITERS", "write_bridgelog_eu", "write_canonical_csv",
+           "write_nmea_bare", "write_nmea_iso", "write_nmea_tag", "write_sidecar", "write_vessel_toml"]
 
 # written precision (decimals) of each logged quantity, shared by all writers
 DECIMALS = {"heading": 2, "rudder": 1, "rot": 1, "speed": 2, "cog": 1}

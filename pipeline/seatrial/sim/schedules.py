@@ -13,6 +13,8 @@ from typing import Sequence
 
 import numpy as np
 
+__all__ = ["LOADING_FACTORS", "course_change_schedule", "fouled_indices"]
+
 #: K', T' of a loading condition relative to the design (full load) condition (a stated choice:
 #: a ballast ship has less draught, less lateral area and answers faster)
 LOADING_FACTORS = {"laden": (1.0, 1.0), "ballast": (1.15, 0.85)}

@@ -37,6 +37,10 @@ from seatrial.physics.zigzag import LinearNomoto, simulate_zigzag
 from seatrial.sim.rawwriters import WRITERS, write_sidecar, write_vessel_toml
 from seatrial.sim.schedules import course_change_schedule, fouled_indices
 
+__all__ = ["ALL_EFFECTS", "DEFAULT_START", "EARTH_RADIUS_M", "FLEET_EFFECTS", "G_FLEET", "HULLS", "TrialRecord",
+           "ZIGZAG_ANGLES", "fleet_plant", "sensor_readings", "simulate_course_keeping_record", "simulate_fleet",
+           "simulate_zigzag_record", "track_by_dead_reckoning"]
+
 #: gravity the synthetic fleets and the committed sample archive (seatrial.sim.sample_archive)
 #: were generated with, in Fn -> speed [m/s^2]. Not the standard 9.80665
 #: (seatrial.physics.units.G): changing it would change every generated speed, hence the

@@ -50,6 +50,12 @@ from seatrial.sim.mmg_trials import DEFAULT_NOISE, NO_NOISE, kvlcc2, vessel_dict
 from seatrial.sim.rawwriters import WRITERS, write_sidecar, write_vessel_toml
 from seatrial.sim.simulate import TrialRecord, sensor_readings
 
+__all__ = ["APPROACH_KEEP_S", "AUTOPILOT_DT_S", "AUTOPILOT_K_PRIME", "AUTOPILOT_T_PRIME", "DAY_PROGRAMME", "DAY_START",
+           "HAND_DT_S", "HAND_LIMIT_DEG", "HAND_MIDSHIPS_S", "HAND_STEP_DEG", "H_MAX_S", "Manoeuvre", "START_POSITION",
+           "STRETCH_KIND", "Step", "Stretch", "TURN_HEADING_DEG", "TrialDay", "WAVE_PERIODS_S", "WAVE_YAW_DEG",
+           "ZIGZAG_EXECUTES", "day_record", "simulate_trial_day", "turning_truth", "write_manoeuvre_files",
+           "write_trial_day"]
+
 DAY_START = datetime(2026, 5, 4, 7, 0, 0, tzinfo=timezone.utc)
 START_POSITION = (54.2, 7.6)  # lat, lon [deg] of the day's first fix (German Bight)
 #: the wave yaw on the logged heading and on the autopilot's input: amplitude [deg] of each

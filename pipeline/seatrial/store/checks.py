@@ -14,6 +14,9 @@ import duckdb
 
 from seatrial.common import resources
 
+__all__ = ["CHECKS_DIR", "CheckResult", "SAMPLE_ROWS", "check_files", "description", "ensure_views", "run_check",
+           "run_checks"]
+
 CHECKS_DIR = resources.SQL_DIR / "checks"
 SAMPLE_ROWS = 5
 

@@ -23,6 +23,12 @@ import pyarrow as pa
 from seatrial.common.errors import SeatrialError
 from seatrial.common.resources import SQL_DIR
 
+__all__ = ["DB_NAME", "DatabaseError", "MIGRATIONS", "PREVIOUS_SUFFIX", "SANDBOX_CONFIG", "SCHEMA_VERSION",
+           "STORAGE_VERSION", "STORAGE_VERSION_NUMBER", "TRIAL_KEY", "apply_schema", "apply_views", "check_integrity",
+           "connect", "current_version", "delete_keys", "open_database", "open_for_writing", "previous_path",
+           "recovery_hint", "remove_temp", "replace_children", "sandbox", "schema_files", "storage_version_number",
+           "table_columns", "temp_path", "transaction", "upsert", "verify_database"]
+
 DB_NAME = "fleet.duckdb"  # the database's file name in the output folder
 SCHEMA_VERSION = 9
 # Migrations: version -> list of SQL files (relative to sql/migrations) taking a

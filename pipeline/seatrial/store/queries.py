@@ -27,6 +27,10 @@ from seatrial.common import resources
 from seatrial.common.errors import SeatrialError
 from seatrial.store import db
 
+__all__ = ["FORMATS", "NamedQuery", "QUERIES_DIR", "QueryParam", "QueryUsageError", "bind_params", "describe_params",
+           "execute", "find_trial", "list_queries", "load_query", "parse_params", "run_named", "run_query", "to_csv",
+           "to_json", "trace_for", "write_result"]
+
 QUERIES_DIR = resources.SQL_DIR / "queries"
 FORMATS = ("table", "csv", "json", "parquet")
 
