@@ -21,8 +21,8 @@ import numpy as np
 
 from seatrial.common.errors import VesselConfigError
 from seatrial.physics import hasegawa as hg
-from seatrial.physics import units as units_mod
 from seatrial.physics.grid import resample, uniform_grid
+from seatrial.physics.units import G
 from seatrial.vessel import Vessel
 
 __all__ = ["ASPECT_RATIO_ESTIMATE", "CRITERION_COLUMNS", "CriterionConfig", "DEFAULT_CONFIG", "DIAMETER_OVER_DRAUGHT",
@@ -141,7 +141,7 @@ def vessel_coefficients(vessel: Vessel, config: CriterionConfig = DEFAULT_CONFIG
         S = res.wetted_surface_m2
     else:
         S = estimated("wetted_surface_m2", float(hg.mumford_wetted_surface(L, B, d, cb)), "Mumford")
-    froude = vessel.speed_mps / math.sqrt(units_mod.G * L)
+    froude = vessel.speed_mps / math.sqrt(G * L)
     re_ship = vessel.speed_mps * L / config.nu_ship
     if res.ct_full_scale is not None:
         c_t = res.ct_full_scale

@@ -13,7 +13,7 @@ import pytest
 from helpers import marin_frame
 
 from seatrial.gaps import vessel_gaps
-from seatrial.physics import gap_model
+from seatrial.physics import cells, gap_model
 from seatrial.sim.gap_cases import StubDetection, synthetic_vessel
 
 # at or above the detectability thresholds measured by bench/bench_gaps.py (docs/model_gaps.md:
@@ -213,7 +213,7 @@ def test_trials_beyond_the_cap_are_evaluated_with_the_final_model(monkeypatch):
 
 @pytest.mark.parametrize("n1", [-0.3, -1.0])
 def test_course_unstable_ship_is_named_with_its_spiral_loop(n1):
-    from seatrial.physics.effects import spiral_loop_half_width
+    from seatrial.physics.plants import spiral_loop_half_width
     from seatrial.sim.gap_cases import CI_N3, K0
 
     true_loop = spiral_loop_half_width(K0, n1, CI_N3)  # 0.63 deg (n1 -0.3), 3.85 deg (n1 -1)
@@ -345,7 +345,6 @@ def test_integrator_fit_reuses_the_residual_batch_for_its_jacobian(monkeypatch):
     # the Norrbin fit simulates the finite-difference copies with the residual and hands that
     # Jacobian to least_squares: bit-identical to a fresh forward-difference Jacobian, and one
     # integrator call per accepted step fewer (before: residual and jac integrated separately)
-    from seatrial.physics import effects as fx
     from seatrial.physics import gap_fit as gf
 
     prob, prepared = _fit_problem(("nonlinear_damping",))
@@ -355,8 +354,8 @@ def test_integrator_fit_reuses_the_residual_batch_for_its_jacobian(monkeypatch):
     J_ref, f_ref = fresh.jac(th, lo, hi, sc, with_f0=True)
     prob.jac_bounds = (lo, hi, sc)
     calls = []
-    real = fx.etd_cells
-    monkeypatch.setattr(fx, "etd_cells", lambda *a, **k: calls.append(1) or real(*a, **k))
+    real = cells.etd_cells
+    monkeypatch.setattr(cells, "etd_cells", lambda *a, **k: calls.append(1) or real(*a, **k))
     f = prob.residual(th)
     J = prob.jac(th, lo, hi, sc)
     assert np.array_equal(f, f_ref) and np.array_equal(J, J_ref)
@@ -407,8 +406,8 @@ def test_drift_after_neutral_rudder_is_identified_as_the_difference_between_tria
     from seatrial.sim import gap_cases as gc
 
     hidden = []
-    real = gc.fx.make_plant
-    monkeypatch.setattr(gc.fx, "make_plant", lambda e, K, T, **kw: hidden.append(kw) or real(e, K, T, **kw))
+    real = gc.plants.make_plant
+    monkeypatch.setattr(gc.plants, "make_plant", lambda e, K, T, **kw: hidden.append(kw) or real(e, K, T, **kw))
     rep = vessel_gaps(*synthetic_vessel("heading_drift", 2.0, 2000))
     assert rep.effects == ("neutral_rudder", "heading_drift")
     fitted = np.array([d["drift_deg_min"]["value"] for d in rep.steps[2]["params"]["per_trial"].values()])

@@ -4,7 +4,7 @@ reduce to the base model when the effect vanishes (seatrial.physics.effects)."""
 import numpy as np
 import pytest
 
-from seatrial.physics import cells, gap_model
+from seatrial.physics import cells, gap_model, plants
 from seatrial.physics import effects as fx
 from seatrial.physics.nomoto import simulate_heading
 from seatrial.physics.zigzag import LinearNomoto, simulate_zigzag
@@ -33,7 +33,7 @@ def test_every_effect_is_described():
     ("wave_yaw", {"amplitude_deg": 0.5, "period_s": 9.0, "phase_deg": 30.0}, {}, {"wave": (0.5, 9.0, 30.0)}),
 ])
 def test_open_loop_reproduces_closed_loop_plant(effect, kw, params, extra):
-    z = _zz(fx.make_plant(effect, K, T, **kw))
+    z = _zz(plants.make_plant(effect, K, T, **kw))
     psi, _ = fx.simulate_extended(z.t, z.rudder_deg, K, T, params, 0.0, 0.0, **extra)
     psi = psi - psi[0] + z.heading_deg[0]  # both start from the measured heading
     # the open-loop rudder is linear between 0.5 s samples; the plant saw the exact ramps:
@@ -42,7 +42,7 @@ def test_open_loop_reproduces_closed_loop_plant(effect, kw, params, extra):
 
 
 def test_speed_loss_plant_and_open_loop():
-    plant = fx.SpeedLossPlant(K, T, 8.0, k_u=0.1, T_u_s=60.0)
+    plant = plants.SpeedLossPlant(K, T, 8.0, k_u=0.1, T_u_s=60.0)
     z = _zz(plant)
     U = plant.speed_trace(z.t, z.yaw_rate_deg_s)
     assert 7.0 < U.min() < 7.99 and U.max() == pytest.approx(8.0)
@@ -79,23 +79,23 @@ def test_second_order_dc_gain_and_split():
 
 def test_unknown_effect_named():
     with pytest.raises(ValueError, match="unknown effect"):
-        fx.make_plant("magic", K, T)
+        plants.make_plant("magic", K, T)
 
 
 def test_etd_cells_exact_linear_and_converged_cubic():
     # the exponential integrator of the gap fit (seatrial.gaps) on cell-constant rudder
     rng = np.random.default_rng(3)
     u = np.repeat(rng.choice([-20.0, 10.0, 20.0], 12), 40)[None, :] + rng.normal(0, 0.05, (1, 480))
-    lin, _ = fx.simulate_cells(1.0, u, K, T, 0.1)
-    psi, _ = fx.etd_cells(1.0, u, [K], [T], [0.0], [0.1])
+    lin, _ = cells.simulate_cells(1.0, u, K, T, 0.1)
+    psi, _ = cells.etd_cells(1.0, u, [K], [T], [0.0], [0.1])
     assert np.max(np.abs(psi - lin)) < 1e-9  # alpha = 0: the exact zero-order hold of the cell means
     # sub-steps of 0.5 s = 0.08 of the cubic's time constant T / (3 alpha r^2) at 20 deg rudder
     # (the rule of seatrial.gaps): against its own 32-fold refinement, second-order error
     # < 0.01 deg over 480 s (the logger noise is 0.05 deg)
-    coarse, _ = fx.etd_cells(1.0, u, [K], [T], [0.3], [0.1], n_sub=2)
-    fine, _ = fx.etd_cells(1.0, u, [K], [T], [0.3], [0.1], n_sub=64)
+    coarse, _ = cells.etd_cells(1.0, u, [K], [T], [0.3], [0.1], n_sub=2)
+    fine, _ = cells.etd_cells(1.0, u, [K], [T], [0.3], [0.1], n_sub=64)
     assert np.max(np.abs(coarse - fine)) < 0.01
-    _, r = fx.etd_cells(1.0, np.full((1, 400), 10.0), [K], [T], [0.5], [0.0])
+    _, r = cells.etd_cells(1.0, np.full((1, 400), 10.0), [K], [T], [0.5], [0.0])
     assert r[0, -1] + 0.5 * r[0, -1] ** 3 == pytest.approx(K * 10.0, rel=1e-6)  # Norrbin steady turn
 
 
@@ -106,22 +106,22 @@ def test_spiral_loop_width_is_the_multivalued_range_of_the_steady_turn():
     d = np.arange(-10.0, 10.0, 0.001)
     three = [np.sum(np.abs(np.roots([n3, 0.0, n1, -Kc * x]).imag) < 1e-9) == 3 for x in d]
     multi = d[np.asarray(three)]
-    assert fx.spiral_loop_half_width(Kc, n1, n3) == pytest.approx(multi.max(), abs=2e-3)
+    assert plants.spiral_loop_half_width(Kc, n1, n3) == pytest.approx(multi.max(), abs=2e-3)
     assert -multi.min() == pytest.approx(multi.max(), abs=2e-3)
-    assert fx.spiral_loop_half_width(Kc, 0.5, n3) == 0.0  # a stable ship has no loop
+    assert plants.spiral_loop_half_width(Kc, 0.5, n3) == 0.0  # a stable ship has no loop
 
 
 def test_course_unstable_plant_and_the_negated_exponential_integrator_agree():
     # T r' + n1 r + n3 r^3 = K delta with n1 < 0, closed loop (the only way to run it), against the
     # fit's core: etd_cells with K, T, alpha negated after normalising |n1| = 1 (seatrial.gaps)
     n1, n3 = -0.5, 1.0
-    plant = fx.CourseUnstablePlant(K, T, n1, n3)
+    plant = plants.CourseUnstablePlant(K, T, n1, n3)
     assert plant.effect == "course_instability"
     z = simulate_zigzag(plant, 10.0, n_executes=5, dt_out=0.5, dt=0.05, max_half_cycle_s=400)
     h = 0.5
-    ubar = fx.cell_average(z.t, z.t, z.rudder_deg)[None, :]
+    ubar = cells.cell_average(z.t, z.t, z.rudder_deg)[None, :]
     s = abs(n1)
-    psi, _ = fx.etd_cells(h, ubar, [-K / s], [-T / s], [-n3 / s], [0.0], n_sub=8)
+    psi, _ = cells.etd_cells(h, ubar, [-K / s], [-T / s], [-n3 / s], [0.0], n_sub=8)
     # the rudder is linear between the 0.5 s samples for the cell means, exact ramps in the plant
     assert np.max(np.abs(psi[0] + z.heading_deg[0] - z.heading_deg)) < 0.05
     # steady turn on the stable branch at 10 deg: n1 r + n3 r^3 = K delta

@@ -21,11 +21,11 @@ import numpy as np
 import pytest
 from helpers import marin_frame
 
-from seatrial.physics import mmg
+from seatrial.physics import mmg, units
 from seatrial.sim import mmg_trials
 
 needs_marin = pytest.mark.marin  # skipped with the reason when the data is absent (tests/data_paths.py)
-U0 = mmg.DESIGN_SPEED_KN * mmg.KNOT
+U0 = mmg.DESIGN_SPEED_KN * units.KNOT
 L = mmg.KVLCC2.L
 # MARIN 35 deg turning circle (module docstring): advance, tactical diameter [m]
 MARIN_TURNING = {"advance_m": 966.0, "tactical_diameter_m": 985.0}

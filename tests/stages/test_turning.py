@@ -18,13 +18,13 @@ import pandas as pd
 import pytest
 
 from seatrial import turning
-from seatrial.physics import mmg
+from seatrial.physics import mmg, units
 from seatrial.physics import turning as tp
 from seatrial.sim.mmg_trials import mmg_turning_run
 from seatrial.vessel import TrialMeta, Vessel
 
 L = 320.0
-U0 = mmg.DESIGN_SPEED_KN * mmg.KNOT
+U0 = mmg.DESIGN_SPEED_KN * units.KNOT
 
 
 @pytest.fixture(scope="module")

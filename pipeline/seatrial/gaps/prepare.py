@@ -15,7 +15,7 @@ import numpy as np
 
 from seatrial.common.errors import IdentificationError
 from seatrial.detect import APPROACH_WINDOW_S, MIN_APPROACH_SAMPLES
-from seatrial.physics import cells as cells_mod
+from seatrial.physics.cells import cell_average
 from seatrial.physics.gap_model import Trial
 from seatrial.physics.speed import approach_speed
 from seatrial.physics.wind import Windage, windage_of
@@ -79,7 +79,7 @@ def _speed_on_cells(tr_raw, s_raw, t_nodes, u0: float | None = None) -> tuple[np
     if w4 > 1 and ss.size > w4:
         pad = np.pad(ss, (w4 // 2, w4 - 1 - w4 // 2), mode="edge")
         ss = np.convolve(pad, np.ones(w4) / w4, mode="valid")
-    cells = cells_mod.cell_average(t_nodes, ts, ss)
+    cells = cell_average(t_nodes, ts, ss)
     return cells / (u0 if u0 is not None and u0 > 0 else cells[0]), varies
 
 
@@ -105,7 +105,7 @@ def _wind_on_cells(frame, ok: np.ndarray, tr: np.ndarray, t_nodes: np.ndarray, s
     if not u or u <= 0:
         return None, {}
     q = windage.load(vw[fin], gw[fin], u)
-    cells = cells_mod.cell_average(t_nodes, tr[fin], q)
+    cells = cell_average(t_nodes, tr[fin], q)
     lat = vw[fin] * np.sin(np.radians(gw[fin]))  # the apparent wind's lateral component, + from starboard
     return cells, {"speed_mps": float(np.mean(vw[fin])), "lateral_mps": float(np.mean(lat)),
                    "angle_deg": float(np.degrees(np.arctan2(np.mean(np.sin(np.radians(gw[fin]))),
@@ -134,7 +134,7 @@ def prepare_trial(trial_id: str, frame, detection, h: float, u0: float | None = 
         raise IdentificationError(f"{trial_id}: record shorter than 20 fit intervals of {h:g} s")
     t = np.arange(n) * h
     heading = np.interp(t, tr, pr)
-    ubar = cells_mod.cell_average(t, tr, dr)
+    ubar = cell_average(t, tr, dr)
     r0 = 0.0
     if "yaw_rate_deg_s" in frame:
         yr = np.asarray(frame["yaw_rate_deg_s"], dtype=float)[ok]

@@ -17,7 +17,7 @@ module gives
    (``initial_state(psi0, r0)`` and ``run(t_abs_uniform, rudder, state)``)
    so that closed-loop trials can be generated WITH the effect; nonlinear
    plants integrate with RK4 on sub-steps of at most ``h_max`` (default
-   0.02 s) (:mod:`seatrial.physics.plants`, re-exported here);
+   0.02 s) (:mod:`seatrial.physics.plants`);
 3. its description in :data:`EFFECTS` (name, parameters with units, scope,
    one-line physical explanation, residual signature it explains).
 

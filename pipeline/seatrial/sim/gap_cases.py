@@ -16,7 +16,6 @@ import numpy as np
 import pandas as pd
 
 from seatrial.physics import plants
-from seatrial.physics import plants as plants_mod
 from seatrial.physics.zigzag import simulate_zigzag
 
 # Test ship: a 120 m cargo ship at 8 m/s, K' = 1.5, T' = 1.33 (K = 0.1 1/s, T = 20 s)
@@ -74,17 +73,17 @@ def _pair_plant(effects: tuple[str, ...], mags: tuple[float, ...], rng: np.rando
     dr = kw.get("neutral_rudder", 0.0)
     inner: object  # any plant (seatrial.physics.zigzag: ``run``, ``initial_state``); wrapped below
     if "nonlinear_damping" in kw:
-        inner = plants_mod.NorrbinPlant(K0, T0, kw["nonlinear_damping"], dr)
+        inner = plants.NorrbinPlant(K0, T0, kw["nonlinear_damping"], dr)
     elif "course_instability" in kw:
         inner = plants.CourseUnstablePlant(K0, T0, -kw["course_instability"], CI_N3, dr)
     elif "speed_loss" in kw:
-        inner = plants_mod.SpeedLossPlant(K0, T0, U_MPS, k_u=kw["speed_loss"], T_u_s=40.0, delta_r_deg=dr)
+        inner = plants.SpeedLossPlant(K0, T0, U_MPS, k_u=kw["speed_loss"], T_u_s=40.0, delta_r_deg=dr)
     elif "second_order" in kw:
-        inner = plants_mod.SecondOrderPlant(K0, T0, kw["second_order"], 0.3 * kw["second_order"], dr)
+        inner = plants.SecondOrderPlant(K0, T0, kw["second_order"], 0.3 * kw["second_order"], dr)
     else:
-        inner = plants_mod.NeutralRudderPlant(K0, T0, dr)
+        inner = plants.NeutralRudderPlant(K0, T0, dr)
     if "dead_time" in kw:
-        inner = plants_mod.DelayedInputPlant(inner, kw["dead_time"])
+        inner = plants.DelayedInputPlant(inner, kw["dead_time"])
     if "heading_drift" in kw or "wave_yaw" in kw:
         drift = 0.0
         if "heading_drift" in kw:
@@ -92,7 +91,7 @@ def _pair_plant(effects: tuple[str, ...], mags: tuple[float, ...], rng: np.rando
         amp, ph = 0.0, 0.0
         if "wave_yaw" in kw:
             amp, ph = kw["wave_yaw"] * rng.uniform(0.7, 1.3), rng.uniform(0, 360)
-        inner = plants_mod.DisturbedPlant(inner, drift, amp, 9.0, ph)
+        inner = plants.DisturbedPlant(inner, drift, amp, 9.0, ph)
     return inner
 
 
@@ -100,22 +99,22 @@ def _plant(effect, magnitude, rng: np.random.Generator, trial: int):
     if isinstance(effect, tuple):
         return _pair_plant(effect, magnitude, rng)
     if effect is None:
-        return plants_mod.make_plant(None, K0, T0)
+        return plants.make_plant(None, K0, T0)
     if effect == "second_order":
         # T1 + T2 - T3 kept near T0 so that the base model stays a fair first-order fit
-        return plants_mod.make_plant(effect, K0, T0, T2=magnitude, T3=0.3 * magnitude)
+        return plants.make_plant(effect, K0, T0, T2=magnitude, T3=0.3 * magnitude)
     if effect == "speed_loss":
-        return plants_mod.make_plant(effect, K0, T0, U0_mps=U_MPS, k_u=magnitude, T_u_s=40.0)
+        return plants.make_plant(effect, K0, T0, U0_mps=U_MPS, k_u=magnitude, T_u_s=40.0)
     if effect == "course_instability":
-        return plants_mod.make_plant(effect, K0, T0, n1=-magnitude, n3=CI_N3)
+        return plants.make_plant(effect, K0, T0, n1=-magnitude, n3=CI_N3)
     if effect == "heading_drift":
         sign = 1.0 if rng.random() < 0.5 else -1.0
-        return plants_mod.make_plant(effect, K0, T0, drift_deg_min=sign * magnitude * rng.uniform(0.5, 1.5))
+        return plants.make_plant(effect, K0, T0, drift_deg_min=sign * magnitude * rng.uniform(0.5, 1.5))
     if effect == "wave_yaw":
-        return plants_mod.make_plant(effect, K0, T0, amplitude_deg=magnitude * rng.uniform(0.7, 1.3),
+        return plants.make_plant(effect, K0, T0, amplitude_deg=magnitude * rng.uniform(0.7, 1.3),
                              period_s=9.0, phase_deg=rng.uniform(0, 360))
     key = MAGNITUDES[effect][0]
-    return plants_mod.make_plant(effect, K0, T0, **{key: magnitude})
+    return plants.make_plant(effect, K0, T0, **{key: magnitude})
 
 
 def synthetic_vessel(effect: str | None, magnitude: float, seed: int,
