@@ -64,6 +64,7 @@ def trace_inputs_of_a_run(root: Path, n_vessels: int, seed: int = 11) -> list[di
     from seatrial.run.jobs import RunOptions, VesselJob
     from seatrial.sim.simulate import simulate_fleet
     from seatrial.store.db import DB_NAME
+    from seatrial.vessel import Vessel
 
     archive, out = root / "archive", root / "out"
     simulate_fleet(archive, n_vessels, PER_VESSEL, seed, rate_hz=10.0, duration_s=900.0, formats=["nmea_tag"])
@@ -74,7 +75,7 @@ def trace_inputs_of_a_run(root: Path, n_vessels: int, seed: int = 11) -> list[di
         cols = [d[0] for d in cur.description]
         jobs = []
         for row in cur.fetchall():
-            vessel = driver._vessel_from_row(dict(zip(cols, row)))
+            vessel = Vessel.from_row(dict(zip(cols, row)))
             jobs.append(VesselJob(vessel=vessel, out_dir=str(out), trials=driver._vessel_trials(con, vessel.id, set()),
                                   trace_policy="all", run_gaps=True))
     finally:

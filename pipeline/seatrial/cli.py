@@ -1,6 +1,6 @@
 """The ``seatrial`` command line (Typer). Wiring only: stages do the work.
 
-Exit codes of ``run`` (also in ``seatrial run --help``; driver.EXIT_*): 0 ok; 1 fatal
+Exit codes of ``run`` (also in ``seatrial run --help``; outcome.EXIT_*): 0 ok; 1 fatal
 (archive missing, database held by a writer, a damaged database, an output that cannot be
 written, internal error); 2 usage error (Typer; --out inside the archive or a file);
 3 with ``--strict`` when a file is rejected in the ledger; 4 a data check failed (also the

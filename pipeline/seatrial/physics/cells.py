@@ -5,8 +5,8 @@ exact for cell-constant input: :func:`simulate_cells` (first-order Nomoto, one `
 call), :func:`simulate_cells_second_order` (two first-order branches,
 :func:`second_order_split`) and :func:`etd_cells` (an exponential integrator of Norrbin's
 cubic and of the speed-scaled model, exactly :func:`simulate_cells` when they vanish).
-Pure and vectorised over leading batch axes; angles [deg], times [s]. Re-exported by
-:mod:`seatrial.physics.effects` (docs/model_gaps.md "Method").
+Pure and vectorised over leading batch axes; angles [deg], times [s] (docs/model_gaps.md
+"Method").
 """
 
 from __future__ import annotations

@@ -22,10 +22,10 @@ module gives
    one-line physical explanation, residual signature it explains).
 
 The model-gap fit (seatrial.gaps) runs on a coarse uniform grid with the rudder
-as exact cell means (:func:`cell_average`): :func:`simulate_cells` (exact for
-cell-constant input) and :func:`etd_cells` (exponential integrator of the cubic
-and speed-scaled models, exactly :func:`simulate_cells` when they vanish), in
-:mod:`seatrial.physics.cells` (re-exported here).
+as exact cell means (``cell_average``): ``simulate_cells`` (exact for
+cell-constant input) and ``etd_cells`` (exponential integrator of the cubic
+and speed-scaled models, exactly ``simulate_cells`` when they vanish), in
+:mod:`seatrial.physics.cells`.
 
 Effects and sources
 -------------------

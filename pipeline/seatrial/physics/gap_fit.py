@@ -2,7 +2,7 @@
 
 Pure numpy/scipy, no rows or narrative. The problem (per-trial fit data :class:`Trial`,
 model specs :class:`Spec`, the variable-projection output-error :class:`Problem`) is
-:mod:`seatrial.physics.gap_model`, re-exported here; this module holds the search bounds
+:mod:`seatrial.physics.gap_model`; this module holds the search bounds
 (:func:`search_bounds`) and the fit itself
 (:func:`fit_model`, coarse grid then polish; :func:`base_start`, :func:`start_for`,
 :func:`_wave_period_scan`), the whitening used for BIC selection (:func:`_tau_int`,
@@ -11,7 +11,7 @@ it was not fitted on (:func:`evaluate`). Units: time [s], heading and rudder
 [deg], yaw rate [deg/s], K [1/s], T [s].
 
 The stage (trial preparation, selection loop, ``model_gaps`` rows, narrative) is
-:mod:`seatrial.gaps`, which re-exports the constants below.
+:mod:`seatrial.gaps`.
 """
 
 from __future__ import annotations

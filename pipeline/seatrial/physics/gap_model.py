@@ -5,8 +5,8 @@ model specs and fitted models (:class:`Spec`, :class:`Fit`) and the variable-pro
 output-error problem (:class:`Problem`: simulation on the cells, projection of the
 per-trial offsets and initial rates, the finite-difference Jacobian), with the constants
 they use. Units: time [s], heading and rudder [deg], yaw rate [deg/s], K [1/s], T [s].
-Split out of gap_fit.py (889 lines), which re-exports every public name here; the search
-bounds and the fit's own constants stay there.
+Split out of gap_fit.py (889 lines); the search bounds and the fit's own constants stay
+there.
 """
 
 from __future__ import annotations

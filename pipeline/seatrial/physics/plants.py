@@ -4,8 +4,7 @@ Each has the interface of :mod:`seatrial.physics.zigzag` (``initial_state(psi0, 
 ``run(t_abs_uniform, rudder, state)``), so closed-loop trials can be generated WITH an
 effect (seatrial.sim); nonlinear plants integrate with RK4 on sub-steps of at most
 ``h_max`` (default 0.02 s). :func:`make_plant` builds one by effect name (the names and
-sources of :data:`seatrial.physics.effects.EFFECTS`). Re-exported by
-:mod:`seatrial.physics.effects`. Angles [deg], times [s], K [1/s].
+sources of :data:`seatrial.physics.effects.EFFECTS`). Angles [deg], times [s], K [1/s].
 """
 
 from __future__ import annotations

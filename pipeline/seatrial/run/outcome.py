@@ -1,7 +1,6 @@
 """How a run ends (``driver.run``): the exit codes of ``seatrial run``, the row of the
-``runs`` table, SIGTERM as ``RunInterrupted``, and the test kill points. The driver
-re-exports the public names (``EXIT_*``, ``RunInterrupted``, ``run_exit_code``,
-``TEST_KILL_ENV``), where the CLI and the tests read them."""
+``runs`` table, SIGTERM as ``RunInterrupted``, and the test kill points. The CLI and the
+tests import the exit codes, ``RunInterrupted`` and ``TEST_KILL_ENV`` from here."""
 
 from __future__ import annotations
 

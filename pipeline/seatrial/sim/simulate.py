@@ -480,7 +480,7 @@ def fleet_plant(K: float, T: float, delta_r_deg: float = 0.0, effect: str = "non
 
     ``none`` and ``neutral_rudder`` give the linear Nomoto plant (delta_r_deg is part of
     it; the zigzag simulator's exact linear path); every other effect is
-    :func:`seatrial.physics.effects.make_plant` with ``params`` (``second_order``: T1, T2,
+    :func:`seatrial.physics.plants.make_plant` with ``params`` (``second_order``: T1, T2,
     T3 [s]; ``speed_loss``: k_u, T_u_s, at the approach speed ``speed_mps`` [m/s]).
     K [1/s], T [s], delta_r_deg [deg].
     """
