@@ -441,16 +441,19 @@ CACHE_DIR_NAME = ".figures"
 
 
 def _salt() -> bytes:
-    """What a figure depends on besides its inputs: this module's code, the zigzag names'
-    code and matplotlib's version."""
+    """What a figure depends on besides its inputs: the code of ``seatrial.report`` (the
+    figure functions, including the course-keeping and turning sections' and the gap findings'
+    table) and of ``seatrial.physics`` (the zigzag names, the counterfactual simulations), and
+    matplotlib's version: a change to any of them redraws every figure."""
     from importlib.metadata import PackageNotFoundError, version
 
-    from seatrial.physics import imo
+    from seatrial import physics
 
     h = hashlib.sha256()
-    for mod in (__file__, imo.__file__):
-        with open(mod, "rb") as fh:
-            h.update(fh.read())
+    for pkg in (Path(__file__).parent, Path(physics.__file__).parent):
+        for mod in sorted(pkg.glob("*.py")):
+            h.update(mod.name.encode())
+            h.update(mod.read_bytes())
     try:
         h.update(version("matplotlib").encode())
     except PackageNotFoundError:  # pragma: no cover - a core dependency

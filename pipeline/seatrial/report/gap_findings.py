@@ -7,6 +7,7 @@ without the effect, the trial's zigzag and first side) and whether the failure i
 
 from __future__ import annotations
 
+import html
 import math
 from typing import Any
 
@@ -14,8 +15,10 @@ import pandas as pd
 
 from seatrial.physics.imo import zigzag_label
 from seatrial.report.fleet_data import ReportData, is_missing
+from seatrial.report.html_blocks import esc
 
-__all__ = ["ACTIONS", "NOT_THE_EFFECTS", "findings", "fitted_text"]
+__all__ = ["ACTIONS", "NOT_THE_EFFECTS", "findings", "findings_block", "findings_table", "fitted_text",
+           "vessel_findings", "vessel_inputs"]
 
 #: what to do about each effect ({...} filled from the fit and the failing trial)
 ACTIONS = {
@@ -105,53 +108,105 @@ def _failures(imo: pd.DataFrame, vid: str) -> list[dict]:
 
 def findings(data: ReportData) -> dict[str, list[dict]]:
     """Per vessel, per effect of its chain (step > 0): ``{step, effect, fitted, failures,
-    action}``; ``failures``: each failing overshoot of the vessel with ``share_deg`` (the
-    effect's share, None when not assessed), ``without_deg`` and ``explained``."""
-    from seatrial.physics.counterfactual import effect_overshoot_share
-
+    action}`` (:func:`vessel_findings` of each vessel with a chain)."""
     out: dict[str, list[dict]] = {}
     if data.gap_params is None or data.gaps is None or data.gaps.empty:
         return out
-    step: Any  # a row of DuckDB's columns: pandas-stubs types each field as any scalar
-    shares: dict[tuple, tuple[float, float] | None] = {}
     for key, chain in data.gaps[data.gaps["step"] > 0].groupby("vessel_id", sort=True):
         vid = str(key)  # a VARCHAR column's group key (pandas-stubs types it as any scalar)
-        fails = _failures(data.imo, vid)
-        rows = []
-        for step in chain.itertuples():
-            p = data.gap_params[(data.gap_params["vessel_id"] == vid) & (data.gap_params["step"] == step.step)]
-            values = dict(zip(p["parameter"], p["value"]))
-            K, T = values.get("K"), values.get("T")
-            assessed = []
-            for f in fails:
-                share = None
-                if K is not None and T is not None and not (math.isnan(K) or math.isnan(T)):
-                    # a pure function of the model and the zigzag: the vessel's failing trials of one
-                    # zigzag (a 10/10 of every trial) share one pair of simulations
-                    zz = (step.effect, K, T, tuple(sorted(values.items())), f["rudder_deg"], f["trigger_deg"],
-                           f["first_side"])
-                    if zz not in shares:
-                        try:
-                            shares[zz] = effect_overshoot_share(step.effect, K, T, values, f["rudder_deg"],
-                                                                 f["trigger_deg"], f["first_side"])
-                        except (ValueError, ArithmeticError):   # a zigzag the model does not complete
-                            shares[zz] = None
-                    s = shares[zz]
-                    if s is not None:
-                        share = s[0] if f["which"] == "first" else s[1]
-                without = None if share is None else f["overshoot_deg"] - share
-                assessed.append({**f, "share_deg": share, "without_deg": without,
-                                 "explained": bool(without is not None and without <= f["limit_deg"])})
-            worst = fails[0] if fails else None
-            repeat = (f"the failing {worst['zigzag']} to {worst['side']} ({worst['trial_id']})" if worst
-                      else "a 20/20 zigzag to each side")
-            fmt = {k: (v if v is not None and not (isinstance(v, float) and math.isnan(v)) else 0.0)
-                   for k, v in values.items()}
-            try:
-                action = ACTIONS.get(step.effect, "").format(repeat=repeat, **fmt)
-            except (KeyError, ValueError):
-                action = ACTIONS.get(step.effect, "")
-            rows.append({"step": int(step.step), "effect": step.effect, "fitted": fitted_text(p),
-                         "failures": assessed, "action": action})
-        out[vid] = rows
+        out[vid] = vessel_findings(chain, data.gap_params[data.gap_params["vessel_id"] == vid],
+                                   data.imo[data.imo["vessel_id"] == vid], vid)
     return out
+
+
+def vessel_inputs(data: ReportData, vid: str) -> tuple | None:
+    """The arguments of :func:`vessel_findings` / :func:`findings_block` for vessel ``vid``
+    (its chain's steps > 0, its gap parameters, its IMO rows), or None without a chain."""
+    if data.gap_params is None or data.gaps is None or data.gaps.empty:
+        return None
+    chain = data.gaps[(data.gaps["vessel_id"] == vid) & (data.gaps["step"] > 0)]
+    if chain.empty:
+        return None
+    return (chain.reset_index(drop=True),
+            data.gap_params[data.gap_params["vessel_id"] == vid].reset_index(drop=True),
+            data.imo[data.imo["vessel_id"] == vid].reset_index(drop=True), vid)
+
+
+def vessel_findings(chain: pd.DataFrame, gap_params: pd.DataFrame, imo: pd.DataFrame, vid: str) -> list[dict]:
+    """One vessel's findings, per effect of its chain: ``{step, effect, fitted, failures,
+    action}``; ``failures``: each failing overshoot of the vessel with ``share_deg`` (the
+    effect's share, None when not assessed), ``without_deg`` and ``explained``. A pure function
+    of the vessel's rows (``chain``: its steps > 0; ``gap_params``, ``imo``: its rows of the
+    views), so the run's workers compute it through the figure cache (``report.html``)."""
+    from seatrial.physics.counterfactual import effect_overshoot_share
+
+    step: Any  # a row of DuckDB's columns: pandas-stubs types each field as any scalar
+    shares: dict[tuple, tuple[float, float] | None] = {}
+    fails = _failures(imo, vid)
+    rows = []
+    for step in chain.itertuples():
+        p = gap_params[(gap_params["vessel_id"] == vid) & (gap_params["step"] == step.step)]
+        values = dict(zip(p["parameter"], p["value"]))
+        K, T = values.get("K"), values.get("T")
+        assessed = []
+        for f in fails:
+            share = None
+            if K is not None and T is not None and not (math.isnan(K) or math.isnan(T)):
+                # a pure function of the model and the zigzag: the vessel's failing trials of one
+                # zigzag (a 10/10 of every trial) share one pair of simulations
+                zz = (step.effect, K, T, tuple(sorted(values.items())), f["rudder_deg"], f["trigger_deg"],
+                      f["first_side"])
+                if zz not in shares:
+                    try:
+                        shares[zz] = effect_overshoot_share(step.effect, K, T, values, f["rudder_deg"],
+                                                            f["trigger_deg"], f["first_side"])
+                    except (ValueError, ArithmeticError):   # a zigzag the model does not complete
+                        shares[zz] = None
+                s = shares[zz]
+                if s is not None:
+                    share = s[0] if f["which"] == "first" else s[1]
+            without = None if share is None else f["overshoot_deg"] - share
+            assessed.append({**f, "share_deg": share, "without_deg": without,
+                             "explained": bool(without is not None and without <= f["limit_deg"])})
+        worst = fails[0] if fails else None
+        repeat = (f"the failing {worst['zigzag']} to {worst['side']} ({worst['trial_id']})" if worst
+                  else "a 20/20 zigzag to each side")
+        fmt = {k: (v if v is not None and not (isinstance(v, float) and math.isnan(v)) else 0.0)
+               for k, v in values.items()}
+        try:
+            action = ACTIONS.get(step.effect, "").format(repeat=repeat, **fmt)
+        except (KeyError, ValueError):
+            action = ACTIONS.get(step.effect, "")
+        rows.append({"step": int(step.step), "effect": step.effect, "fitted": fitted_text(p),
+                     "failures": assessed, "action": action})
+    return rows
+
+
+def findings_table(rows: list[dict]) -> str:
+    """The findings table of one vessel (HTML): effect, fitted values, the failing trials with
+    the effect's share of the failing overshoot, what to do."""
+    body = []
+    for f in rows:
+        fails = []
+        for x in f["failures"]:
+            if x["share_deg"] is None:
+                share = "the effect's share is not assessed for this effect"
+            else:
+                share = (f"the effect's share {x['share_deg']:+.2f}°, without it {x['without_deg']:.1f}°: "
+                         + ("<b>explained</b> (it would pass)" if x["explained"] else "still over the limit"))
+            fails.append(f'<li><span class="id">{esc(x["trial_id"])}</span> ({esc(x["zigzag"])} to '
+                         f'{esc(x["side"])}): {esc(x["which"])} overshoot {x["overshoot_deg"]:.1f}° over the '
+                         f'limit {x["limit_deg"]:.1f}°; {share}</li>')
+        fail_html = f"<ul>{''.join(fails)}</ul>" if fails else "no IMO failure"
+        body.append(f"<tr><td>{f['step']}</td><td>{esc(f['effect'])}</td><td>{esc(f['fitted'])}</td>"
+                    f'<td class="text">{fail_html}</td><td class="text">{esc(f["action"])}</td></tr>')
+    return ('<table class="findings"><thead><tr><th>step</th><th>effect</th><th>fitted values</th>'
+            "<th>IMO failures and the effect's share</th><th>what to do</th></tr></thead>"
+            f"<tbody>{''.join(body)}</tbody></table>")
+
+
+def findings_block(chain: pd.DataFrame, gap_params: pd.DataFrame, imo: pd.DataFrame, vid: str) -> str:
+    """The page's findings of one vessel, ``<div id="findings-VID">`` with its table, or "" when
+    its chain has no effect (:func:`vessel_findings`; drawn like a figure, through the cache)."""
+    rows = vessel_findings(chain, gap_params, imo, vid)
+    return f'<div id="findings-{html.escape(vid)}">{findings_table(rows)}</div>' if rows else ""

@@ -28,7 +28,7 @@ import typer
 
 from seatrial.common.atomic import atomic_write
 from seatrial.common.errors import SeatrialError
-from seatrial.report import fleet_figures
+from seatrial.report import fleet_figures, gap_findings
 from seatrial.report.fleet_data import LOADING_COLUMNS, UNKNOWN_LOADING, ReportData, is_missing, load_report_data
 
 __all__ = ["LOADING_COLUMNS", "SECTIONS", "UNKNOWN_LOADING", "ReportData", "load_report_data", "render_html",
@@ -180,7 +180,9 @@ def section_kt_hull_form(data: ReportData, svgs: dict | None = None) -> str:
 
 def vessel_figure_calls(data: ReportData) -> dict[tuple[str, str], tuple]:
     """The per-vessel figures of the page, ``(kind, vessel_id) -> (function, args)``: K′, T′
-    over dates and the model-gap chain (the bulk of the page's drawing time)."""
+    over dates, the model-gap chain (the bulk of the page's drawing time) and the gap findings'
+    table (``gap_findings.findings_block``: two zigzag simulations per failing overshoot and
+    effect, so it is made on the workers and cached like a figure)."""
     calls: dict[tuple[str, str], tuple] = {}
     for vid in data.vessels["vessel_id"]:
         d = data.kt[data.kt["vessel_id"] == vid]
@@ -189,6 +191,9 @@ def vessel_figure_calls(data: ReportData) -> dict[tuple[str, str], tuple]:
         chain = data.gaps[data.gaps["vessel_id"] == vid]
         if not chain.empty:
             calls[("gap_chain", vid)] = (fleet_figures.figure_gap_chain, (chain, vid, gap_axis_max(data)))
+        args = gap_findings.vessel_inputs(data, vid)
+        if args is not None:
+            calls[("gap_findings", vid)] = (gap_findings.findings_block, args)
     return calls
 
 
@@ -413,33 +418,7 @@ def _gaps_chunks(data: ReportData, svgs=None) -> Iterator[str]:
     return section_chunks("model-gaps", "Model-gap chains", _gaps_body(data, svgs), intro)
 
 
-def _finding_rows(rows: list[dict]) -> str:
-    """The findings table of one vessel: effect, fitted values, the failing trials with the
-    effect's share of the failing overshoot, what to do."""
-    body = []
-    for f in rows:
-        fails = []
-        for x in f["failures"]:
-            if x["share_deg"] is None:
-                share = "the effect's share is not assessed for this effect"
-            else:
-                share = (f"the effect's share {x['share_deg']:+.2f}°, without it {x['without_deg']:.1f}°: "
-                         + ("<b>explained</b> (it would pass)" if x["explained"] else "still over the limit"))
-            fails.append(f'<li><span class="id">{esc(x["trial_id"])}</span> ({esc(x["zigzag"])} to '
-                         f'{esc(x["side"])}): {esc(x["which"])} overshoot {x["overshoot_deg"]:.1f}° over the '
-                         f'limit {x["limit_deg"]:.1f}°; {share}</li>')
-        fail_html = f"<ul>{''.join(fails)}</ul>" if fails else "no IMO failure"
-        body.append(f"<tr><td>{f['step']}</td><td>{esc(f['effect'])}</td><td>{esc(f['fitted'])}</td>"
-                    f'<td class="text">{fail_html}</td><td class="text">{esc(f["action"])}</td></tr>')
-    return ('<table class="findings"><thead><tr><th>step</th><th>effect</th><th>fitted values</th>'
-            "<th>IMO failures and the effect's share</th><th>what to do</th></tr></thead>"
-            f"<tbody>{''.join(body)}</tbody></table>")
-
-
 def _gaps_body(data: ReportData, svgs=None) -> Iterator[str]:
-    from seatrial.report.gap_findings import findings
-
-    found = findings(data)
     n = 0
     for vid in data.vessels["vessel_id"]:
         chain = data.gaps[data.gaps["vessel_id"] == vid]
@@ -452,8 +431,10 @@ def _gaps_body(data: ReportData, svgs=None) -> Iterator[str]:
                                      gap_axis_max(data)),
                          f"fig-gaps-{vid}", f"{vid}: heading RMS error before and after each step "
                                             "(one scale for the fleet's vessels).")
-            if found.get(vid):
-                yield f'<div id="findings-{html.escape(vid)}">{_finding_rows(found[vid])}</div>'
+            args = gap_findings.vessel_inputs(data, vid)
+            block = "" if args is None else _vessel_svg(svgs, "gap_findings", vid, gap_findings.findings_block, *args)
+            if block:
+                yield block
             yield table(chain, [("step", "step"), ("effect", "effect"), ("gap_before_deg", "gap before [deg]"),
                                 ("gap_after_deg", "gap after [deg]"), ("delta_bic", "ΔBIC"),
                                 ("explanation", "why")],
