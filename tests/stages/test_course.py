@@ -253,3 +253,29 @@ def test_dated_sample_vessel_shows_the_rising_time_constant(tmp_path):
         assert row["verdict"] == "informative" and row["changes_source"] == "logged", row["reason"]
         assert row["T_prime_lo"] < tr["t_prime"] < row["T_prime_hi"]
     assert ck[-1]["t_prime"] / ck[0]["t_prime"] == pytest.approx(1.2, abs=0.01)
+
+
+def test_a_vessel_without_informative_course_keeping_gets_a_line_not_a_trend_figure(tmp_path, monkeypatch):
+    """A vessel whose course-keeping stretches were all not informative has in kt_periods only
+    its zigzag values (and their 'combined' copy): no trend figure is drawn for it (that figure
+    showed nothing from course keeping, and cost the fleet bench 0.9 CPU-s per vessel), a line
+    says why; a vessel with a course-keeping period keeps its figure."""
+    from seatrial.report import course_section
+
+    def periods(vid, sources):
+        return [{"vessel_id": vid, "period": date(2026, 2, 1), "loading": None, "source": s, "n": 3.0,
+                 "K_prime": 2.0, "K_prime_lo": 1.8, "K_prime_hi": 2.2, "T_prime": 2.5, "T_prime_lo": 2.2,
+                 "T_prime_hi": 2.8, "t_prime_shift": None} for s in sources]
+    cols = ["loading", "n_informative", "K_prime_ck", "K_prime_ck_lo", "K_prime_ck_hi", "K_prime_zz", "T_prime_ck",
+            "T_prime_ck_lo", "T_prime_ck_hi", "T_prime_zz", "n_zigzags"]
+    side = pd.DataFrame({"vessel_id": ["v1", "v2"], "n_stretches": [4, 3], **{c: [None, None] for c in cols}})
+    d = {"side": side,
+         "periods": pd.DataFrame(periods("v1", ["course_keeping", "zigzag", "combined"])
+                                 + periods("v2", ["zigzag", "combined"])),
+         "trend": pd.DataFrame(columns=["vessel_id"]), "uninformative": pd.DataFrame()}
+    assert list(course_section.figure_calls(tmp_path, d=d)) == [("course_trend", "v1")]
+    monkeypatch.setattr(course_section, "load", lambda out_dir, con=None: d)
+    page = "".join(course_section.section_course_chunks(tmp_path, svgs={("course_trend", "v1"): "<svg>v1</svg>"}))
+    assert "<svg>v1</svg>" in page
+    assert 'id="course-trend-v2"' in page and "v2: no informative course-keeping stretch" in page
+    assert page.count("<figure") == 1

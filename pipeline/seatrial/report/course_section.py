@@ -5,7 +5,9 @@ and why (course_keeping_estimates). Its own data (read-only SQL) and figures (in
 vessel); report/html.py only calls :func:`section_course_chunks`.
 
 The figures go through the page's figure cache like the others (:func:`figure_calls`, drawn on
-the run's workers): one small figure per vessel with course-keeping stretches.
+the run's workers): one small figure per vessel with an informative course-keeping period (a
+vessel whose stretches were all not informative has only its zigzag values, already drawn in
+the K′, T′ over dates section: it gets a line saying so, not a figure without course keeping).
 """
 
 from __future__ import annotations
@@ -82,9 +84,15 @@ def figure_calls(out_dir: Path, con=None, d: dict | None = None) -> dict[tuple[s
         return calls
     for vid in side["vessel_id"].drop_duplicates():
         p = periods[periods["vessel_id"] == vid].reset_index(drop=True)
-        if not p.empty:
+        if has_course_keeping(p):
             calls[("course_trend", vid)] = (figure_trend, (p, vid))
     return calls
+
+
+def has_course_keeping(periods: pd.DataFrame) -> bool:
+    """Whether a vessel's periods (view kt_periods) hold a K′, T′ from course keeping: only then
+    is its trend figure drawn (module docstring)."""
+    return not periods.empty and bool((periods["source"] == "course_keeping").any())
 
 
 def _fmt(v, digits=3) -> str:
@@ -121,6 +129,11 @@ def section_course_chunks(out_dir: Path, con=None, svgs=None) -> Iterator[str]:
     for vid in side["vessel_id"].drop_duplicates():
         p = periods[periods["vessel_id"] == vid]
         if p.empty:
+            continue
+        if not has_course_keeping(p):
+            yield (f'<p class="note" id="course-trend-{html.escape(vid)}">{html.escape(vid)}: no informative '
+                   "course-keeping stretch, so no course-keeping K′, T′ to draw (its zigzag values are in the "
+                   "K′ and T′ over trial dates section; the stretches and why are listed below).</p>")
             continue
         tr = trend[trend["vessel_id"] == vid]
         cap = f"{vid}: K′ and T′ per month (95 % intervals)"
