@@ -323,7 +323,19 @@ def _nominal(value):
     return near if abs(near - value) <= STANDARD_ANGLE_SNAP_DEG else round(float(value), 1)
 
 
-def side_of(meta_side):
+def side_of(meta_side) -> int | None:
+    """The side of the first rudder execute from a sidecar's ``first_side``.
+
+    Parameters
+    ----------
+    meta_side : str or int, optional
+        ``starboard``/``stbd``/``sb``/``+1``/``1`` or ``port``/``ps``/``-1`` (any case).
+
+    Returns
+    -------
+    int or None
+        +1 starboard, -1 port, None when missing or unknown.
+    """
     if meta_side is None:
         return None
     s = str(meta_side).strip().lower()

@@ -28,7 +28,14 @@ COMPILED_ERROR: str | None = None
 
 
 def compiled_kernels():
-    """The compiled kernels module, or None for the NumPy path (loaded once per process)."""
+    """The compiled kernels module, or None for the NumPy path (loaded once per process).
+
+    Returns
+    -------
+    module or None
+        ``seatrial.physics._cells_fast`` when numba compiled (or loaded) it; None when
+        ``SEATRIAL_CELLS_NUMPY`` is set or the import failed (``COMPILED_ERROR`` says why).
+    """
     global _FAST, COMPILED_ERROR
     if _FAST is None:
         if os.environ.get("SEATRIAL_CELLS_NUMPY", "") not in ("", "0"):

@@ -133,7 +133,22 @@ class Fit:
 
 
 def trial_row(col: np.ndarray, i: int, n: int) -> np.ndarray:
-    """Trial i's first n values of a column: shared by all trials (1-D) or per trial (2-D)."""
+    """Trial i's first n values of a column: shared by all trials (1-D) or per trial (2-D).
+
+    Parameters
+    ----------
+    col : ndarray
+        The column [unit of the column]: 1-D (shared) or 2-D (trials x samples).
+    i : int
+        The trial's index [-].
+    n : int
+        Its number of values [-].
+
+    Returns
+    -------
+    ndarray
+        The trial's first ``n`` values [unit of the column].
+    """
     return col[:n] if col.ndim == 1 else col[i, :n]
 
 

@@ -27,6 +27,18 @@ from scipy.signal import lfilter
 __all__ = ["check_uniform", "foh_coefficients", "simulate_heading"]
 
 def check_uniform(t: np.ndarray) -> float:
+    """The sample interval of a uniform time grid, or ValueError naming ``t``.
+
+    Parameters
+    ----------
+    t : ndarray
+        Sample times [s]: 1-D, at least 2, increasing and equally spaced (to 1e-6 of the step).
+
+    Returns
+    -------
+    float
+        The mean sample interval [s].
+    """
     t = np.asarray(t, dtype=float)
     if t.ndim != 1 or t.size < 2:
         raise ValueError("Parameter `t`: need a 1-D array of at least 2 samples")
