@@ -17,8 +17,8 @@ from seatrial.physics.imo import zigzag_label
 from seatrial.report.fleet_data import ReportData, is_missing
 from seatrial.report.html_blocks import esc
 
-__all__ = ["ACTIONS", "NOT_THE_EFFECTS", "findings", "findings_block", "findings_table", "fitted_text",
-           "vessel_findings", "vessel_inputs"]
+__all__ = ["ACTIONS", "IMO_COLUMNS", "NOT_THE_EFFECTS", "findings", "findings_block", "findings_table", "fitted_text",
+           "inputs_by_vessel", "vessel_findings"]
 
 #: what to do about each effect ({...} filled from the fit and the failing trial)
 ACTIONS = {
@@ -109,27 +109,31 @@ def _failures(imo: pd.DataFrame, vid: str) -> list[dict]:
 def findings(data: ReportData) -> dict[str, list[dict]]:
     """Per vessel, per effect of its chain (step > 0): ``{step, effect, fitted, failures,
     action}`` (:func:`vessel_findings` of each vessel with a chain)."""
-    out: dict[str, list[dict]] = {}
+    return {vid: vessel_findings(*args) for vid, args in inputs_by_vessel(data).items()}
+
+
+#: the columns of view imo_results the findings read (:func:`_failures`)
+IMO_COLUMNS = ["vessel_id", "trial_id", "imo_pass", "imo_first_overshoot_deg", "imo_first_limit_deg",
+               "imo_second_overshoot_deg", "imo_second_limit_deg", "rudder_nominal_deg", "trigger_nominal_deg",
+               "first_side"]
+
+
+def inputs_by_vessel(data: ReportData) -> dict[str, tuple]:
+    """The arguments of :func:`vessel_findings` / :func:`findings_block` of every vessel with a
+    chain, by vessel id: its chain's steps > 0, its gap parameters, its failing IMO rows (only
+    those columns the findings read, so a figure-cache key changes only with them)."""
     if data.gap_params is None or data.gaps is None or data.gaps.empty:
-        return out
+        return {}
+    params = {str(k): g.reset_index(drop=True) for k, g in data.gap_params.groupby("vessel_id", sort=False)}
+    imo = data.imo
+    fail = imo.loc[imo["imo_pass"] == False, [c for c in IMO_COLUMNS if c in imo.columns]]  # noqa: E712 - nullable
+    fails = {str(k): g.reset_index(drop=True) for k, g in fail.groupby("vessel_id", sort=False)}
+    out: dict[str, tuple] = {}
     for key, chain in data.gaps[data.gaps["step"] > 0].groupby("vessel_id", sort=True):
         vid = str(key)  # a VARCHAR column's group key (pandas-stubs types it as any scalar)
-        out[vid] = vessel_findings(chain, data.gap_params[data.gap_params["vessel_id"] == vid],
-                                   data.imo[data.imo["vessel_id"] == vid], vid)
+        out[vid] = (chain.reset_index(drop=True), params.get(vid, data.gap_params.iloc[0:0]),
+                    fails.get(vid, fail.iloc[0:0]), vid)
     return out
-
-
-def vessel_inputs(data: ReportData, vid: str) -> tuple | None:
-    """The arguments of :func:`vessel_findings` / :func:`findings_block` for vessel ``vid``
-    (its chain's steps > 0, its gap parameters, its IMO rows), or None without a chain."""
-    if data.gap_params is None or data.gaps is None or data.gaps.empty:
-        return None
-    chain = data.gaps[(data.gaps["vessel_id"] == vid) & (data.gaps["step"] > 0)]
-    if chain.empty:
-        return None
-    return (chain.reset_index(drop=True),
-            data.gap_params[data.gap_params["vessel_id"] == vid].reset_index(drop=True),
-            data.imo[data.imo["vessel_id"] == vid].reset_index(drop=True), vid)
 
 
 def vessel_findings(chain: pd.DataFrame, gap_params: pd.DataFrame, imo: pd.DataFrame, vid: str) -> list[dict]:

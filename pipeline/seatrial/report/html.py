@@ -184,14 +184,16 @@ def vessel_figure_calls(data: ReportData) -> dict[tuple[str, str], tuple]:
     table (``gap_findings.findings_block``: two zigzag simulations per failing overshoot and
     effect, so it is made on the workers and cached like a figure)."""
     calls: dict[tuple[str, str], tuple] = {}
+    axis_max = gap_axis_max(data)
+    found = gap_findings.inputs_by_vessel(data)
     for vid in data.vessels["vessel_id"]:
         d = data.kt[data.kt["vessel_id"] == vid]
         if not d.empty:
             calls[("kt_dates", vid)] = (fleet_figures.figure_kt_dates, (d, vid))
         chain = data.gaps[data.gaps["vessel_id"] == vid]
         if not chain.empty:
-            calls[("gap_chain", vid)] = (fleet_figures.figure_gap_chain, (chain, vid, gap_axis_max(data)))
-        args = gap_findings.vessel_inputs(data, vid)
+            calls[("gap_chain", vid)] = (fleet_figures.figure_gap_chain, (chain, vid, axis_max))
+        args = found.get(vid)
         if args is not None:
             calls[("gap_findings", vid)] = (gap_findings.findings_block, args)
     return calls
@@ -420,6 +422,8 @@ def _gaps_chunks(data: ReportData, svgs=None) -> Iterator[str]:
 
 def _gaps_body(data: ReportData, svgs=None) -> Iterator[str]:
     n = 0
+    axis_max = gap_axis_max(data)
+    found = gap_findings.inputs_by_vessel(data)
     for vid in data.vessels["vessel_id"]:
         chain = data.gaps[data.gaps["vessel_id"] == vid]
         if chain.empty and vid not in data.narratives:
@@ -428,10 +432,10 @@ def _gaps_body(data: ReportData, svgs=None) -> Iterator[str]:
         yield f'<h3 id="gaps-{html.escape(vid)}">{html.escape(vid)}</h3>'
         if not chain.empty:
             yield figure(_vessel_svg(svgs, "gap_chain", vid, fleet_figures.figure_gap_chain, chain, vid,
-                                     gap_axis_max(data)),
+                                     axis_max),
                          f"fig-gaps-{vid}", f"{vid}: heading RMS error before and after each step "
                                             "(one scale for the fleet's vessels).")
-            args = gap_findings.vessel_inputs(data, vid)
+            args = found.get(vid)
             block = "" if args is None else _vessel_svg(svgs, "gap_findings", vid, gap_findings.findings_block, *args)
             if block:
                 yield block
