@@ -37,12 +37,13 @@ test: $(STAMP)
 	sh tests/install_browser.sh
 	$(BIN)/python -m pytest
 
-# The quick loop while working: the tests of the modules, not the end-to-end runs of tests/e2e/
-# nor those marked slow (kills, clusters, a wheel build, 1000-file archives); `make test` runs all.
+# The quick loop while working: the tests of the modules on every core (pytest-xdist), not the
+# end-to-end runs of tests/e2e/ nor those marked slow (kills, clusters, a wheel build, 1000-file
+# archives, and the tests of tests/slow_tests.txt: 4 s or more each); `make test` runs all.
 test-fast: $(STAMP)
 	$(BIN)/ruff check pipeline tests bench
 	$(BIN)/mypy
-	$(BIN)/python -m pytest -m "not slow and not e2e"
+	$(BIN)/python -m pytest -m "not slow and not e2e" -n auto
 
 lint: $(STAMP)
 	$(BIN)/ruff check pipeline tests bench

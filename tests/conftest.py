@@ -35,12 +35,29 @@ def _need_shared(name: str) -> None:
 E2E_DIR = REPO / "tests" / "e2e"
 
 
+#: the tests of tests/slow_tests.txt (path::function), marked ``slow`` below
+SLOW_LIST = Path(__file__).parent / "slow_tests.txt"
+
+
+def slow_tests() -> set[str]:
+    """The ``path::function`` lines of tests/slow_tests.txt (comments and blanks aside)."""
+    lines = SLOW_LIST.read_text(encoding="utf-8").splitlines()
+    return {ln.strip() for ln in lines if ln.strip() and not ln.lstrip().startswith("#")}
+
+
 def pytest_collection_modifyitems(config, items):
     """Every test under tests/e2e/ (whole runs as a user or an operator meets them) is marked
-    ``e2e``: ``make test-fast`` leaves them out with the slow ones."""
+    ``e2e``, and every test listed in tests/slow_tests.txt ``slow``: ``make test-fast`` leaves
+    both out."""
+    slow = slow_tests()
+    root = Path(__file__).parent.parent
     for item in items:
-        if E2E_DIR in Path(str(item.fspath)).resolve().parents:
+        path = Path(str(item.fspath)).resolve()
+        if E2E_DIR in path.parents:
             item.add_marker(pytest.mark.e2e)
+        name = getattr(item, "originalname", None) or item.name.split("[")[0]
+        if f"{path.relative_to(root).as_posix()}::{name}" in slow:
+            item.add_marker(pytest.mark.slow)
 
 
 def pytest_runtest_setup(item):
