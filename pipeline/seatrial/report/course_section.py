@@ -17,12 +17,15 @@ from typing import Iterator
 import duckdb
 import pandas as pd
 
+from seatrial.store.queries import report_sql
+
 SECTION = ("course-keeping", "K′ and T′ from course keeping: the trend")
 COLORS = {"course_keeping": "#1f77b4", "zigzag": "#d62728", "combined": "#444444"}
 
 
 def load(out_dir: Path, con=None) -> dict[str, pd.DataFrame]:
-    """The section's tables from ``OUT/fleet.duckdb`` (empty frames for a database without them)."""
+    """The section's tables from ``OUT/fleet.duckdb`` (empty frames for a database without them;
+    the statements are ``sql/report/course_*.sql``)."""
     own = con is None
     if own:
         con = duckdb.connect(str(Path(out_dir) / "fleet.duckdb"), read_only=True)
@@ -33,12 +36,10 @@ def load(out_dir: Path, con=None) -> dict[str, pd.DataFrame]:
             except duckdb.Error:
                 return pd.DataFrame()
         return {
-            "periods": q("SELECT * FROM kt_periods ORDER BY vessel_id, loading NULLS FIRST, source, period"),
-            "trend": q("SELECT * FROM t_prime_trend ORDER BY vessel_id, loading NULLS FIRST"),
-            "side": q("SELECT * FROM course_vs_zigzag WHERE n_stretches > 0 ORDER BY vessel_id, loading NULLS FIRST"),
-            "uninformative": q("SELECT vessel_id, trial_id, stretch, trial_date, round(duration_s / 60, 1) AS minutes, "
-                               "reason FROM course_keeping_estimates WHERE verdict <> 'informative' "
-                               "ORDER BY vessel_id, trial_date, trial_id, stretch"),
+            "periods": q(report_sql("course_periods")),
+            "trend": q(report_sql("course_trend")),
+            "side": q(report_sql("course_vs_zigzag")),
+            "uninformative": q(report_sql("course_uninformative")),
         }
     finally:
         if own:

@@ -1,5 +1,8 @@
 """The fleet report's data: plain SQL on a read-only DuckDB connection, DataFrames out.
 
+The statements are files of ``sql/report/`` (``fleet_*.sql`` and the shared ``table_*.sql``,
+``view_names.sql``), loaded by ``store.queries.report_sql``.
+
 ``load_report_data(out_dir)`` reads everything the page shows into a ``ReportData`` (no
 connection kept). Every join of per-trial tables is on both ``vessel_id`` and ``trial_id``.
 The figures (``fleet_figures``) and the page (``html``) only read ``ReportData``.
@@ -18,6 +21,7 @@ import pandas as pd
 
 from seatrial.store import db
 from seatrial.store.db import DB_NAME
+from seatrial.store.queries import report_sql
 
 if TYPE_CHECKING:
     from seatrial.store.checks import CheckResult
@@ -53,14 +57,11 @@ class ReportData:
 
 
 def _columns(con, table: str) -> list[str]:
-    return [r[0] for r in con.execute(
-        "SELECT column_name FROM information_schema.columns WHERE table_name = ? ORDER BY ordinal_position",
-        [table]).fetchall()]
+    return [r[0] for r in con.execute(report_sql("table_columns"), {"table": table}).fetchall()]
 
 
 def _has_table(con, table: str) -> bool:
-    return bool(con.execute("SELECT count(*) FROM information_schema.tables WHERE table_name = ?",
-                            [table]).fetchone()[0])
+    return bool(con.execute(report_sql("table_exists"), {"table": table}).fetchone()[0])
 
 
 def _last_run(con, out_dir: Path) -> tuple[dict | None, str]:
@@ -69,8 +70,8 @@ def _last_run(con, out_dir: Path) -> tuple[dict | None, str]:
     if _has_table(con, "runs"):
         cols = _columns(con, "runs")
         order = next((c for c in ("finished_at", "ended_at", "started_at", "start_time", "run_id") if c in cols), None)
-        sql = f'SELECT * FROM runs ORDER BY "{order}" DESC LIMIT 1' if order else "SELECT * FROM runs LIMIT 1"
-        df = con.execute(sql).df()
+        # the ORDER BY stays in Python: a column name cannot be a DuckDB parameter (fleet_last_run.sql)
+        df = con.execute(report_sql("fleet_last_run", order_by=f'ORDER BY "{order}" DESC' if order else "")).df()
         if len(df):
             row = df.iloc[0].to_dict()
             return {k: v for k, v in row.items() if not is_missing(v)}, "runs table"
@@ -124,80 +125,24 @@ def load_report_data(out_dir: Path, con=None, checks: bool = True) -> ReportData
         kt_cols = _columns(con, "kt_estimates")
         full_k, full_t = (("k.K_full_scale", "k.T_full_scale") if "K_full_scale" in kt_cols else ("NULL", "NULL"))
         speed = "k.speed_mps" if "speed_mps" in kt_cols else "NULL::DOUBLE"   # the U of K', T' (schema 4)
-        vessels = con.execute(f"""
-            SELECT v.vessel_id, v.name, v.hull_form, v.block_coefficient, v.lpp_m, v.speed_kn,
-                   {lam}                                                  AS scale_ratio,
-                   v.lpp_m * {lam}                                        AS lpp_full_scale_m,
-                   count(t.trial_id)                                      AS n_trials,
-                   count(t.trial_id) FILTER (WHERE t.kind = 'zigzag')      AS n_zigzags,
-                   count(t.trial_id) FILTER (WHERE t.kind = 'course_keeping') AS n_course_keeping,
-                   min(CAST(t.trial_date AS VARCHAR))                     AS first_date,
-                   max(CAST(t.trial_date AS VARCHAR))                     AS last_date
-            FROM vessels AS v
-            LEFT JOIN trials AS t ON t.vessel_id = v.vessel_id
-            GROUP BY ALL
-            ORDER BY v.hull_form, v.vessel_id""").df()
-        trials = con.execute(f"""
-            SELECT t.vessel_id, t.trial_id, t.kind, CAST(t.trial_date AS VARCHAR) AS trial_date,
-                   {loading_sql} AS loading, t.source_format, t.duration_s, t.in_archive
-            FROM trials AS t ORDER BY t.vessel_id, t.trial_id""").df()
-        file_counts = con.execute("""
-            SELECT role, status, count(*) AS n FROM files GROUP BY role, status ORDER BY role, status""").df()
-        rejected = con.execute("""
-            SELECT path, vessel_id, reason FROM files WHERE status = 'rejected' ORDER BY path""").df()
+        # the slots (loading, lam, full_k, full_t, speed) stay in Python: a column an older database
+        # lacks cannot be named in SQL (sql/report/fleet_kt.sql says which schema brought each)
+        vessels = con.execute(report_sql("fleet_vessels", lam=lam)).df()
+        trials = con.execute(report_sql("fleet_trials", loading=loading_sql)).df()
+        file_counts = con.execute(report_sql("fleet_file_counts")).df()
+        rejected = con.execute(report_sql("fleet_rejected")).df()
         check_results = run_checks(con) if checks else []
         last_run, last_run_source = _last_run(con, out_dir)
-        kt = con.execute(f"""
-            SELECT t.vessel_id, t.trial_id, v.hull_form, CAST(t.trial_date AS VARCHAR) AS trial_date,
-                   {loading_sql} AS loading,
-                   z.rudder_nominal_deg, z.trigger_nominal_deg,
-                   k.K_prime, k.T_prime, k.K, k.T, {speed} AS speed_mps, {lam} AS scale_ratio,
-                   -- Froude scaling (docs/report.md): K / sqrt(lambda), T sqrt(lambda); the stored
-                   -- full-scale values when the identification wrote them
-                   coalesce({full_k}, k.K / sqrt({lam}))                  AS K_full_scale,
-                   coalesce({full_t}, k.T * sqrt({lam}))                  AS T_full_scale
-            FROM kt_estimates AS k
-            JOIN trials AS t ON t.vessel_id = k.vessel_id AND t.trial_id = k.trial_id
-            JOIN vessels AS v ON v.vessel_id = t.vessel_id
-            LEFT JOIN zigzag_characteristics AS z ON z.vessel_id = t.vessel_id AND z.trial_id = t.trial_id
-            WHERE k.method = 'output_error' AND k.status = 'ok' AND t.kind = 'zigzag'
-              AND k.K_prime IS NOT NULL AND k.T_prime IS NOT NULL
-            ORDER BY v.hull_form, t.vessel_id, t.trial_id""").df()
-        imo = con.execute("""
-            SELECT z.vessel_id, z.trial_id, z.rudder_nominal_deg, z.trigger_nominal_deg, t.first_side,
-                   z.imo_first_overshoot_deg, z.imo_first_limit_deg,
-                   z.imo_first_limit_deg - z.imo_first_overshoot_deg   AS first_margin_deg,
-                   z.imo_second_overshoot_deg, z.imo_second_limit_deg,
-                   z.imo_second_limit_deg - z.imo_second_overshoot_deg AS second_margin_deg,
-                   z.imo_pass, z.imo_reason, z.l_over_v_s
-            FROM zigzag_characteristics AS z
-            JOIN trials AS t ON t.vessel_id = z.vessel_id AND t.trial_id = z.trial_id
-            ORDER BY least(z.imo_first_limit_deg - z.imo_first_overshoot_deg,
-                           coalesce(z.imo_second_limit_deg - z.imo_second_overshoot_deg,
-                                    z.imo_first_limit_deg - z.imo_first_overshoot_deg)) NULLS LAST,
-                     z.vessel_id, z.trial_id""").df()
-        criterion = con.execute("""
-            SELECT c.vessel_id, v.hull_form, c.speed_constraint AS constraint_name, c.scope, c.J, c.kp, c.kd,
-                   c.status, c.reason
-            FROM criterion AS c
-            JOIN vessels AS v ON v.vessel_id = c.vessel_id
-            WHERE c.scope IN ('vessel_optimal_autopilot', 'vessel_given_autopilot')
-            ORDER BY c.vessel_id, c.speed_constraint, c.scope""").df()
-        gaps = con.execute("""
-            SELECT vessel_id, step, effect, model, gap_before_deg, gap_after_deg, overshoot_error_deg,
-                   period_error_s, delta_bic, explanation
-            FROM model_gaps WHERE trial_id = '' ORDER BY vessel_id, step""").df()
-        narratives = dict(con.execute("SELECT vessel_id, narrative FROM gap_narratives").fetchall())
-        views = {r[0] for r in con.execute("SELECT view_name FROM duckdb_views() WHERE NOT internal").fetchall()}
-        j = (con.execute("SELECT * FROM j_ranking ORDER BY speed_constraint, rank").df() if "j_ranking" in views
-             else None)
-        gap_params = (con.execute("SELECT vessel_id, step, effect, parameter, value, se, unit, at_bound, "
-                                  "identified, interval_low, interval_high "
-                                  "FROM gap_parameters WHERE trial_id = '' ORDER BY vessel_id, step, parameter").df()
-                      if "gap_parameters" in views else None)
-        traces = con.execute("""
-            SELECT vessel_id, trial_id, kind, trace_path FROM trials
-            WHERE trace_path IS NOT NULL ORDER BY vessel_id, trial_id""").df()
+        kt = con.execute(report_sql("fleet_kt", loading=loading_sql, lam=lam, full_k=full_k, full_t=full_t,
+                                    speed=speed)).df()
+        imo = con.execute(report_sql("fleet_imo")).df()
+        criterion = con.execute(report_sql("fleet_criterion")).df()
+        gaps = con.execute(report_sql("fleet_gaps")).df()
+        narratives = dict(con.execute(report_sql("fleet_narratives")).fetchall())
+        views = {r[0] for r in con.execute(report_sql("view_names")).fetchall()}
+        j = con.execute(report_sql("fleet_j_ranking")).df() if "j_ranking" in views else None
+        gap_params = (con.execute(report_sql("fleet_gap_parameters")).df() if "gap_parameters" in views else None)
+        traces = con.execute(report_sql("fleet_traces")).df()
     finally:
         if own:
             con.close()

@@ -17,6 +17,7 @@ data (JSON-able):
 ``report.render.print_digest(console, digest)`` prints it; ``log_trial_details(con, summary)`` logs one
 debug line per trial the run analysed (``-vv``). The per-trial tables are
 ``render.print_tables`` (``seatrial run --tables``, ``seatrial show [VESSEL] --tables``).
+The statements are the files ``sql/report/digest_*.sql`` (``store.queries.report_sql``).
 """
 
 from __future__ import annotations
@@ -27,6 +28,8 @@ from dataclasses import dataclass, field
 
 import pandas as pd
 
+from seatrial.store.queries import report_sql
+
 __all__ = ["MOVE_FRACTION", "Snapshot", "digest", "log_trial_details", "snapshot"]
 
 log = logging.getLogger(__name__)
@@ -35,13 +38,6 @@ log = logging.getLogger(__name__)
 #: scatter of the output-error fit between zigzags of one ship is under 1 % on the forward model,
 #: docs/journee_accuracy.md; a fouled hull's T' rises by a few percent a year)
 MOVE_FRACTION = 0.02
-
-_KT_SQL = """
-    SELECT k.vessel_id, median(k.K_prime) AS K_prime, median(k.T_prime) AS T_prime, count(*) AS n
-    FROM kt_estimates AS k
-    JOIN trials AS t ON t.vessel_id = k.vessel_id AND t.trial_id = k.trial_id
-    WHERE k.method = 'output_error' AND k.status = 'ok' AND t.kind = 'zigzag' AND t.in_archive
-    GROUP BY k.vessel_id"""
 
 
 @dataclass
@@ -57,8 +53,8 @@ def snapshot(con) -> Snapshot:
     """The ledger and the vessels' K', T' before the run writes (an empty database: empty)."""
     try:
         files = {p: (sha, ch, st) for p, sha, ch, st in
-                 con.execute("SELECT path, sha256, config_hash, status FROM files").fetchall()}
-        kt = {v: (k, t) for v, k, t, _ in con.execute(_KT_SQL).fetchall()}
+                 con.execute(report_sql("digest_ledger")).fetchall()}
+        kt = {v: (k, t) for v, k, t, _ in con.execute(report_sql("digest_kt_medians")).fetchall()}
     except Exception:  # noqa: BLE001 - a database without the tables yet (a first run): nothing before
         return Snapshot()
     return Snapshot(files=files, kt=kt)
@@ -83,7 +79,7 @@ def _rel_change(before, after):
 
 def _file_counts(con, before: Snapshot, summary) -> dict:
     now = {p: (sha, ch, st) for p, sha, ch, st in
-           con.execute("SELECT path, sha256, config_hash, status FROM files").fetchall()}
+           con.execute(report_sql("digest_ledger")).fetchall()}
     new = changed = unchanged = 0
     for p, (sha, ch, st) in now.items():
         if st == "missing":
@@ -109,20 +105,13 @@ def _first_effects(con) -> dict[str, str]:
     """Per vessel, the model gap's first effect with its fitted values (view gap_parameters):
     'neutral_rudder (delta_r_deg +0.299 deg)'; 'none' when the base model is kept."""
     out: dict[str, str] = {}
-    steps = con.execute("SELECT vessel_id, max(step) FROM model_gaps WHERE trial_id = '' GROUP BY vessel_id").fetchall()
+    steps = con.execute(report_sql("digest_gap_last_step")).fetchall()
     for vid, last in steps:
         out[vid] = "none (the first-order model explains the trials)" if not last else ""
     try:
-        rows = con.execute("""
-            SELECT g.vessel_id, g.effect, p.parameter, p.value, p.unit, p.at_bound, p.identified
-            FROM model_gaps AS g
-            LEFT JOIN gap_parameters AS p ON p.vessel_id = g.vessel_id AND p.step = g.step AND p.trial_id = ''
-                 AND p.parameter NOT IN ('K', 'T', 'K_over_T', 'inv_T', 'alpha_over_T', 'n1')
-            WHERE g.trial_id = '' AND g.step = 1
-            ORDER BY g.vessel_id, p.parameter""").fetchall()
+        rows = con.execute(report_sql("digest_first_effect")).fetchall()
     except Exception:  # noqa: BLE001 - no gap_parameters view (an old database): the effect alone
-        rows = con.execute("SELECT vessel_id, effect, NULL, NULL, NULL, NULL, NULL FROM model_gaps "
-                           "WHERE trial_id = '' AND step = 1").fetchall()
+        rows = con.execute(report_sql("digest_first_effect_no_view")).fetchall()
     parts: dict[str, list[str]] = {}
     effects: dict[str, str] = {}
     for vid, effect, par, value, unit, at_bound, ident in rows:
@@ -142,19 +131,16 @@ def digest(con, before: Snapshot, summary) -> dict:
     """The run's summary as plain data (module docstring); ``con``: the run's connection after
     its writes, the views created."""
     run = _file_counts(con, before, summary)
-    n_trials, n_vessels = con.execute(
-        "SELECT (SELECT count(*) FROM trials WHERE in_archive), (SELECT count(*) FROM vessels)").fetchone()
+    n_trials, n_vessels = con.execute(report_sql("digest_counts")).fetchone()
     run.update({"trials_ingested": summary.ingested, "trials_in_database": n_trials, "vessels": n_vessels,
                 "vessels_analysed": len(summary.vessels_analysed), "warnings": len(summary.warnings),
                 "exit_code": summary.exit_code})
-    verdicts = con.execute("""
-        SELECT vessel_id, verdict, worst_margin_deg, worst_trial_id, worst_zigzag, n_failed, n_zigzags
-        FROM vessel_imo_verdict ORDER BY worst_margin_deg NULLS LAST, vessel_id""").fetchall()
+    verdicts = con.execute(report_sql("digest_imo_verdicts")).fetchall()
     verdict = {v[0]: v for v in verdicts}
     imo_failing = [{"vessel_id": v, "worst_margin_deg": _num(m), "worst_trial_id": t, "worst_zigzag": z,
                     "n_failed": nf, "n_zigzags": nz}
                    for v, vd, m, t, z, nf, nz in verdicts if vd == "fail"]
-    kt_after = {v: (k, t) for v, k, t, _ in con.execute(_KT_SQL).fetchall()}
+    kt_after = {v: (k, t) for v, k, t, _ in con.execute(report_sql("digest_kt_medians")).fetchall()}
     moved, new_kt = [], []
     for vid, (k, t) in sorted(kt_after.items()):
         if vid not in before.kt:
@@ -166,11 +152,9 @@ def digest(con, before: Snapshot, summary) -> dict:
             moved.append({"vessel_id": vid, "K_prime_before": _num(k0), "K_prime": _num(k),
                           "K_prime_change": _num(dk), "T_prime_before": _num(t0), "T_prime": _num(t),
                           "T_prime_change": _num(dt)})
-    counts = dict(con.execute("SELECT vessel_id, count(*) FROM trials WHERE in_archive GROUP BY vessel_id").fetchall())
+    counts = dict(con.execute(report_sql("digest_trials_per_vessel")).fetchall())
     try:
-        j = {v: (g, o) for v, g, o in con.execute(
-            "SELECT vessel_id, J_given_autopilot, J_optimal_autopilot FROM j_ranking "
-            "WHERE speed_constraint = 'constant_speed'").fetchall()}
+        j = {v: (g, o) for v, g, o in con.execute(report_sql("digest_j")).fetchall()}
     except Exception:  # noqa: BLE001 - an old database without the view
         j = {}
     effects = _first_effects(con)
@@ -264,15 +248,7 @@ def log_trial_details(con, summary) -> None:
         return
     vessels = sorted(set(summary.vessels_analysed))
     if vessels:
-        rows = con.execute("""
-            SELECT t.vessel_id, t.trial_id, t.kind, t.source_format, t.n_samples, k.K_prime, k.T_prime, k.status,
-                   z.imo_pass, z.imo_margin_deg, t.warnings
-            FROM trials AS t
-            LEFT JOIN kt_estimates AS k ON k.vessel_id = t.vessel_id AND k.trial_id = t.trial_id
-                 AND k.method = 'output_error'
-            LEFT JOIN zigzag_trials AS z ON z.vessel_id = t.vessel_id AND z.trial_id = t.trial_id
-            WHERE t.in_archive AND t.vessel_id IN (SELECT unnest(?))
-            ORDER BY t.vessel_id, t.trial_id""", [vessels]).fetchall()
+        rows = con.execute(report_sql("digest_trial_details"), {"vessel_ids": vessels}).fetchall()
         for vid, tid, kind, fmt, n, kp, tp, status, imo, margin, warns in rows:
             imo_txt = "n/a" if imo is None else ("pass" if imo else "FAIL")
             log.debug("trial %s/%s: %s, %s, %s samples; K' %s T' %s (%s); IMO %s, margin %s deg; %d warning(s)",

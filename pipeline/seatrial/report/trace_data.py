@@ -9,6 +9,7 @@ import numpy as np
 import pandas as pd
 
 from seatrial.physics.nomoto import simulate_heading
+from seatrial.store.queries import report_sql
 
 
 def uniform_grid(frame: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
@@ -132,27 +133,12 @@ def _df(con, sql: str, params=None) -> pd.DataFrame:
 
 
 def summary_frames(con) -> dict[str, pd.DataFrame]:
-    """The data of the end-of-run summary, per vessel and per trial."""
+    """The data of the end-of-run summary, per vessel and per trial (``sql/report/summary_*.sql``)."""
     out = {}
-    out["vessels"] = _df(con, """
-        SELECT v.vessel_id, v.hull_form, v.lpp_m,
-               count(t.trial_id) FILTER (WHERE t.in_archive) AS trials,
-               count(t.trial_id) FILTER (WHERE t.kind = 'zigzag' AND t.in_archive) AS zigzags,
-               (SELECT count(*) FROM files f WHERE f.vessel_id = v.vessel_id AND f.status = 'rejected') AS rejected
-        FROM vessels v LEFT JOIN trials t USING (vessel_id)
-        GROUP BY ALL ORDER BY v.vessel_id""")
-    out["kt"] = _df(con, """
-        SELECT k.vessel_id, k.trial_id, t.rudder_nominal_deg AS d, t.trigger_nominal_deg AS trig, t.first_side, k.method,
-               k.K, k.T, k.K_prime, k.T_prime, k.delta_r, k.status,
-               c.imo_pass, k.speed_mps, t.approach_speed_source, k.K_full_scale, k.T_full_scale,
-               v.scale_ratio
-        FROM kt_estimates k JOIN trials t USING (vessel_id, trial_id)
-        LEFT JOIN zigzag_characteristics c USING (vessel_id, trial_id)
-        LEFT JOIN vessels v USING (vessel_id)
-        WHERE t.in_archive ORDER BY k.vessel_id, k.trial_id, k.method""")
-    out["lambda"] = _df(con, """SELECT * FROM weighting_factors ORDER BY vessel_id, speed_constraint """)
-    out["criterion"] = _df(con, """SELECT vessel_id, scope, speed_constraint, J, J_course, J_rudder, J_rate, kp, kd
-        FROM criterion WHERE trial_id IS NULL ORDER BY vessel_id, scope, speed_constraint """)
-    out["rejects"] = _df(con, "SELECT path, reason FROM files WHERE status = 'rejected' ORDER BY path")
-    out["narratives"] = _df(con, "SELECT vessel_id, narrative FROM gap_narratives ORDER BY vessel_id")
+    out["vessels"] = _df(con, report_sql("summary_vessels"))
+    out["kt"] = _df(con, report_sql("summary_kt"))
+    out["lambda"] = _df(con, report_sql("summary_weighting_factors"))
+    out["criterion"] = _df(con, report_sql("summary_criterion"))
+    out["rejects"] = _df(con, report_sql("summary_rejects"))
+    out["narratives"] = _df(con, report_sql("summary_narratives"))
     return out

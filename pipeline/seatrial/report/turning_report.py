@@ -19,6 +19,7 @@ import numpy as np
 import pandas as pd
 
 from seatrial.report.fleet_data import is_missing
+from seatrial.store.queries import report_sql
 
 SECTION = ("turning", "IMO turning ability")
 #: the most track figures the section draws (the table lists every test)
@@ -29,7 +30,8 @@ TRACK_COLUMNS = ("t", "heading_deg", "lat_deg", "lon_deg", "x_m", "y_m", "u_mps"
 def load_turning(out_dir: Path, con=None) -> pd.DataFrame:
     """Every turning test (view ``turning_trials``) with its ``turning_tests`` row and normalized
     path, ordered by vessel and trial; an empty frame when the database or the view is absent.
-    Read on ``con`` when given (the run's own connection), else read-only from ``OUT``."""
+    Read on ``con`` when given (the run's own connection), else read-only from ``OUT``
+    (``sql/report/table_exists.sql``, ``turning_section.sql``)."""
     import duckdb
 
     from seatrial.store.db import DB_NAME
@@ -41,16 +43,9 @@ def load_turning(out_dir: Path, con=None) -> pd.DataFrame:
             return pd.DataFrame()
         con = duckdb.connect(str(path), read_only=True)
     try:
-        if not con.execute("SELECT count(*) FROM information_schema.tables WHERE table_name = 'turning_trials'"
-                           ).fetchone()[0]:
+        if not con.execute(report_sql("table_exists"), {"table": "turning_trials"}).fetchone()[0]:
             return pd.DataFrame()
-        return con.execute("""
-            SELECT v.*, r.t_execute_s, r.psi0_deg, r.side AS side_sign, r.lpp_m, r.time_to_90_s, r.time_to_180_s,
-                   r.initial_turning_time_s, t.normalized_path
-            FROM turning_trials AS v
-            JOIN turning_tests AS r USING (vessel_id, trial_id)
-            JOIN trials AS t USING (vessel_id, trial_id)
-            ORDER BY v.vessel_id, v.trial_id""").df()
+        return con.execute(report_sql("turning_section")).df()
     finally:
         if own:
             con.close()

@@ -1,6 +1,7 @@
 """``seatrial trace VESSEL TRIAL``: write the rerun trace of one stored trial, and record it in
 the database (run/: it takes the run lock and writes ``fleet.duckdb``; the trace's contents come
-from ``report.trace_data.trace_inputs`` and ``report.traces``)."""
+from ``report.trace_data.trace_inputs`` and ``report.traces``; its statements are
+``sql/report/trace_*.sql``)."""
 
 from __future__ import annotations
 
@@ -16,7 +17,7 @@ from seatrial.run.lock import RunLock
 from seatrial.run.worker import stored_detection
 from seatrial.store import db
 from seatrial.store.db import DB_NAME
-from seatrial.store.queries import find_trial
+from seatrial.store.queries import find_trial, report_sql
 from seatrial.vessel import Vessel
 
 
@@ -47,16 +48,16 @@ def make_trace(out_dir, trial_id: str, vessel_id: str | None = None) -> tuple[Pa
             vessel_id, trial_id = find_trial(con, trial_id, vessel_id)
         except SeatrialError as exc:
             raise SeatrialError(f"{exc} ({dbp})") from None
-        vrow = _row(con, "SELECT * FROM vessels WHERE vessel_id = ?", [vessel_id])
-        trow = _row(con, "SELECT * FROM trials WHERE vessel_id = ? AND trial_id = ?", [vessel_id, trial_id])
+        key = {"vessel_id": vessel_id, "trial_id": trial_id}
+        vrow = _row(con, report_sql("trace_vessel"), {"vessel_id": vessel_id})
+        trow = _row(con, report_sql("trace_trial"), key)
         assert trow is not None  # find_trial found it in trials, under the lock
         if vrow is None or not trow.get("normalized_path"):
             raise SeatrialError(f"trial '{trial_id}' of vessel '{vessel_id}' has no normalized data in {dbp} "
                                 f"(rejected or not analysed): nothing to trace")
         vessel = Vessel.from_row(vrow)
-        kt_rows = _rows(con, "SELECT * FROM kt_estimates WHERE vessel_id = ? AND trial_id = ?", [vessel_id, trial_id])
-        char = _row(con, "SELECT * FROM zigzag_characteristics WHERE vessel_id = ? AND trial_id = ?",
-                    [vessel_id, trial_id])
+        kt_rows = _rows(con, report_sql("trace_kt_rows"), key)
+        char = _row(con, report_sql("trace_zigzag_characteristics"), key)
         parquet = out_dir / trow["normalized_path"]
         try:
             frame, det, note = stored_detection(parquet, vessel)
@@ -70,8 +71,7 @@ def make_trace(out_dir, trial_id: str, vessel_id: str | None = None) -> tuple[Pa
         kwargs = trace_inputs(vessel, trial_id, frame, det, kt_rows, None, flags, characteristics=char)
         path = traces.write_trace(traces.trace_path(out_dir, vessel_id, trial_id), **kwargs)
         traces.write_blueprint(out_dir / "traces")
-        con.execute("UPDATE trials SET trace_path = ? WHERE vessel_id = ? AND trial_id = ?",
-                    [str(path.relative_to(out_dir)), vessel_id, trial_id])
+        con.execute(report_sql("trace_set_path"), {"trace_path": str(path.relative_to(out_dir)), **key})
     return path, vessel_id, trial_id
 
 

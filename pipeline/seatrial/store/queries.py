@@ -3,6 +3,8 @@
 A named query's header: the first ``--`` line is its description, then one line per parameter,
 ``-- param NAME[ = DEFAULT]: description``; the SQL reads it as the DuckDB prepared parameter
 ``$NAME`` (a parameter without default is NULL when not given: the query reads that as "all").
+The report's own statements (``sql/report/*.sql``, :func:`report_sql`) have the same header,
+plus ``-- slot NAME = DEFAULT: description`` lines for the few parts Python fills in.
 Results come back as Arrow tables, so csv / json / parquet output is written unrounded with the
 database's types (``write_result``); the CLI's ``table`` format is the only rounded one.
 """
@@ -11,6 +13,7 @@ from __future__ import annotations
 
 import datetime as _dt
 import decimal
+import functools
 import itertools
 import json
 import math
@@ -27,11 +30,17 @@ from seatrial.common.errors import SeatrialError
 from seatrial.store import db
 
 QUERIES_DIR = db.SQL_DIR / "queries"
+#: the statements the report, the run digest and the on-demand trace read with (not named queries
+#: of ``seatrial query``: they are the code's own, loaded by :func:`report_sql`)
+REPORT_SQL_DIR = db.SQL_DIR / "report"
 FORMATS = ("table", "csv", "json", "parquet")
 
 # a parameter line of a named query's header: ``-- param NAME[ = DEFAULT]: description``; a
 # parameter without a default is NULL when not given (the query reads that as "no filter")
 _PARAM_RE = re.compile(r"^--\s*param\s+([A-Za-z_][A-Za-z0-9_]*)\s*(?:=\s*([^:]*?))?\s*:\s*(.*?)\s*$")
+# a slot line of a report statement's header: ``-- slot NAME = DEFAULT: description``; the SQL has
+# ``{NAME}`` where Python puts a piece of SQL (an expression for a column an older database lacks)
+_SLOT_RE = re.compile(r"^--\s*slot\s+([A-Za-z_][A-Za-z0-9_]*)\s*=\s*(.*?)\s*:\s+(.*?)\s*$")
 
 
 class QueryUsageError(SeatrialError, ValueError):
@@ -54,6 +63,8 @@ class NamedQuery:
     description: str
     params: tuple[QueryParam, ...]
     sql: str
+    #: the ``-- slot`` lines of a report statement (sql/report/): ``{NAME}`` pieces of SQL, their defaults
+    slots: tuple[QueryParam, ...] = ()
 
 
 def _description(lines: list[str]) -> str:
@@ -64,27 +75,55 @@ def _description(lines: list[str]) -> str:
     return desc
 
 
-def load_query(name: str) -> NamedQuery:
-    """The named query ``sql/queries/<name>.sql``: description (first ``--`` line), the
-    parameters of its header (``-- param NAME[ = DEFAULT]: text``) and its SQL."""
-    f = QUERIES_DIR / f"{name}.sql"
+def load_query(name: str, folder: Path = QUERIES_DIR) -> NamedQuery:
+    """The named query ``sql/queries/<name>.sql`` (``folder``: another folder of ``sql/``, e.g.
+    :data:`REPORT_SQL_DIR`): description (first ``--`` line), the parameters of its header
+    (``-- param NAME[ = DEFAULT]: text``), its slots (``-- slot NAME = DEFAULT: text``) and its SQL."""
+    f = folder / f"{name}.sql"
     if not f.is_file():
-        known = ", ".join(n for n, _ in list_queries())
-        raise SeatrialError(f"no named query '{name}'; known: {known}")
+        known = ", ".join(n for n, _ in list_queries(folder))
+        where = "" if folder == QUERIES_DIR else f" in {folder}"
+        raise SeatrialError(f"no named query '{name}'{where}; known: {known}")
     sql = f.read_text()
     lines = sql.splitlines()
-    params = []
+    params, slots = [], []
     for ln in itertools.takewhile(lambda x: x.strip().startswith("--"), lines):
         m = _PARAM_RE.match(ln.strip())
         if m:
             params.append(QueryParam(m.group(1), m.group(2) or None, m.group(3)))
-    return NamedQuery(name=name, description=_description(lines), params=tuple(params), sql=sql)
+        m = _SLOT_RE.match(ln.strip())
+        if m:
+            slots.append(QueryParam(m.group(1), m.group(2), m.group(3)))
+    return NamedQuery(name=name, description=_description(lines), params=tuple(params), sql=sql,
+                      slots=tuple(slots))
 
 
-def list_queries() -> list[tuple[str, str]]:
-    """(name, one-line description) for every named query; the description is the
-    first ``-- `` comment line of the file."""
-    return [(f.stem, _description(f.read_text().splitlines())) for f in sorted(QUERIES_DIR.glob("*.sql"))]
+def list_queries(folder: Path = QUERIES_DIR) -> list[tuple[str, str]]:
+    """(name, one-line description) for every named query (of ``folder``); the description is
+    the first ``-- `` comment line of the file."""
+    return [(f.stem, _description(f.read_text().splitlines())) for f in sorted(folder.glob("*.sql"))]
+
+
+@functools.cache
+def _report_query(name: str) -> NamedQuery:
+    return load_query(name, REPORT_SQL_DIR)
+
+
+def report_sql(name: str, **slots: str) -> str:
+    """The statement ``sql/report/<name>.sql``, its ``{NAME}`` slots filled with ``slots`` (a
+    slot not given keeps the default of its ``-- slot NAME = DEFAULT`` header line). Its
+    ``$name`` parameters are DuckDB's: ``con.execute(report_sql("x"), {"name": value})``. A
+    slot the file does not declare is a SeatrialError (a typo would leave ``{NAME}`` in the SQL)."""
+    q = _report_query(name)
+    declared = {s.name: s.default for s in q.slots}
+    unknown = sorted(set(slots) - set(declared))
+    if unknown:
+        raise SeatrialError(f"sql/report/{name}.sql has no slot {', '.join(unknown)} "
+                            f"(its slots: {', '.join(declared) or 'none'})")
+    sql = q.sql
+    for slot, default in declared.items():
+        sql = sql.replace(f"{{{slot}}}", slots.get(slot, default))
+    return sql
 
 
 def describe_params(q: NamedQuery) -> str:
