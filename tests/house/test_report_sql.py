@@ -54,7 +54,7 @@ def loaded_names(source: str) -> set[str]:
 
 
 def _module_name(rel: str) -> str:
-    return "seatrial." + rel.removesuffix(".py").replace("/", ".")
+    return "seatrial." + rel.removesuffix(".py").removesuffix("/__init__").replace("/", ".")
 
 
 def _used_by(path: Path) -> set[str]:
@@ -85,8 +85,9 @@ def test_no_inline_sql_in_the_report_modules(rel):
 
 def test_every_report_sql_file_is_loaded_and_every_name_exists():
     users: dict[str, set[str]] = {}
-    for rel in MODULES:
-        for name in loaded_names((PACKAGE / rel).read_text()):
+    for path in sorted(PACKAGE.rglob("*.py")):   # any module of the package may load one
+        rel = path.relative_to(PACKAGE).as_posix()
+        for name in loaded_names(path.read_text()):
             users.setdefault(name, set()).add(_module_name(rel))
     files = {p.stem for p in REPORT_FILES}
     assert files, f"no statement in {REPORT_SQL_DIR}"

@@ -79,10 +79,12 @@ def _sql_files():
 
 @pytest.mark.parametrize("path", _sql_files(), ids=lambda p: f"{p.parent.name}/{p.name}")
 def test_every_sql_file_holds_one_statement(path):
-    assert len(duckdb.extract_statements(path.read_text())) == 1
+    # sql/report/: its {slots} filled with their defaults (tests/house/test_report_sql.py)
+    text = queries.report_sql(path.stem) if path.parent.name == "report" else path.read_text()
+    assert len(duckdb.extract_statements(text)) == 1
 
 
-@pytest.mark.parametrize("sub", ["views", "queries", "checks"])
+@pytest.mark.parametrize("sub", ["views", "queries", "checks", "report"])
 def test_sql_files_start_with_a_description(sub):
     files = sorted((SQL_DIR / sub).glob("*.sql"))
     assert files

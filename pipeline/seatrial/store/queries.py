@@ -122,7 +122,7 @@ def report_sql(name: str, **slots: str) -> str:
                             f"(its slots: {', '.join(declared) or 'none'})")
     sql = q.sql
     for slot, default in declared.items():
-        sql = sql.replace(f"{{{slot}}}", slots.get(slot, default))
+        sql = sql.replace(f"{{{slot}}}", slots.get(slot, default or ""))
     return sql
 
 
