@@ -101,6 +101,11 @@ def test_wheel_holds_every_module_and_data_file(wheel_venv):
     assert len(names) == len(set(names)), "a file is in the wheel twice"
     expected = _source_files()
     assert {n for n in expected if n.startswith("seatrial/sql/schema/")}, "no schema DDL found in sql/schema"
+    # the report's, the digest's and `seatrial trace`'s statements (issue #20): without them the
+    # installed run fails at its report
+    report_sql = {n for n in expected if n.startswith("seatrial/sql/report/")}
+    assert report_sql, "no statement found in sql/report"
+    assert report_sql <= set(names), f"sql/report/ left out of the wheel: {sorted(report_sql - set(names))}"
     missing, extra = expected - set(names), set(names) - expected
     assert not missing, (f"left out of the wheel: {sorted(missing)} (pyproject.toml: [tool.setuptools] "
                          f"packages / package-data)")
