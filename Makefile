@@ -35,7 +35,7 @@ test: $(STAMP)
 	$(BIN)/ruff check pipeline tests bench
 	$(BIN)/mypy
 	sh tests/install_browser.sh
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n auto
 
 # The quick loop while working: the tests of the modules on every core (pytest-xdist), not the
 # end-to-end runs of tests/e2e/ nor those marked slow (kills, clusters, a wheel build, 1000-file
