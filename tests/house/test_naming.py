@@ -27,8 +27,6 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
-import pytest
-
 import seatrial
 
 PACKAGE_ROOT = Path(seatrial.__file__).resolve().parent.parent  # pipeline/
@@ -302,12 +300,10 @@ def test_the_reader_finds_the_package_uses():
     assert any(u.importer == "seatrial.run.driver" and u.module == "seatrial.run.jobs" for u in found)
 
 
-@pytest.mark.xfail(reason="issue #20 item 4: the renames land module by module", strict=False)
 def test_imported_elsewhere_means_public():
     assert private_uses(read_package()) == []
 
 
-@pytest.mark.xfail(reason="issue #20 item 4: the renames land module by module", strict=False)
 def test_modules_with_an_api_have_a_true_all():
     assert all_problems(read_package()) == []
 

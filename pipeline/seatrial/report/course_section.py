@@ -21,6 +21,8 @@ import pandas as pd
 
 from seatrial.store.queries import report_sql
 
+__all__ = ["COLORS", "SECTION", "figure_calls", "figure_trend", "has_course_keeping", "load", "section_course_chunks"]
+
 SECTION = ("course-keeping", "K′ and T′ from course keeping: the trend")
 COLORS = {"course_keeping": "#1f77b4", "zigzag": "#d62728", "combined": "#444444"}
 
@@ -50,9 +52,9 @@ def load(out_dir: Path, con=None) -> dict[str, pd.DataFrame]:
 
 def figure_trend(periods: pd.DataFrame, vessel_id: str) -> str:
     """K' and T' over the periods, course keeping, zigzags and their combination with 95 % bars."""
-    from seatrial.report.fleet_figures import _new_figure, _svg
+    from seatrial.report.fleet_figures import figure_svg, new_figure
 
-    fig = _new_figure(6.4, 3.6)
+    fig = new_figure(6.4, 3.6)
     axk, axt = fig.subplots(2, 1, sharex=True)
     for key, g in periods.groupby("source"):
         src = str(key)  # a VARCHAR column's group key (pandas-stubs types it as any scalar)
@@ -72,7 +74,7 @@ def figure_trend(periods: pd.DataFrame, vessel_id: str) -> str:
     axt.set_ylabel("T′ [-]")
     axk.legend(fontsize=8, loc="best")
     axk.set_title(vessel_id, fontsize=10)
-    return _svg(fig, f"course-trend-{vessel_id}")
+    return figure_svg(fig, f"course-trend-{vessel_id}")
 
 
 def figure_calls(out_dir: Path, con=None, d: dict | None = None) -> dict[tuple[str, str], tuple]:

@@ -26,6 +26,8 @@ from seatrial.store.queries import report_sql
 if TYPE_CHECKING:
     from seatrial.store.checks import CheckResult
 
+__all__ = ["LOADING_COLUMNS", "ReportData", "UNKNOWN_LOADING", "is_missing", "load_report_data"]
+
 UNKNOWN_LOADING = "unknown"
 # the sidecar's loading condition, under the column name another module may give it
 LOADING_COLUMNS = ("loading", "loading_condition")

@@ -25,6 +25,12 @@ from seatrial.common.atomic import write_text_atomic
 from seatrial.physics.imo import zigzag_label
 from seatrial.report.fleet_data import UNKNOWN_LOADING, is_missing
 
+__all__ = ["CACHE_DIR_NAME", "CachedFigures", "FIG_W_IN", "FONT_PT", "LABEL_CHARS", "MAX_LEGEND_VESSELS",
+           "MAX_OUTLIER_LABELS", "MAX_TRIAL_BARS", "PARALLEL_MIN_FIGURES", "ensure_cached", "figure_gap_chain",
+           "figure_imo_margins", "figure_j_ranking", "figure_key", "figure_kt_dates", "figure_kt_hull_form",
+           "figure_svg", "fill_cache", "new_figure", "outlier_vessels", "prune_cache", "render_many", "short_label",
+           "zigzag_names"]
+
 _MARKERS = ["o", "s", "^", "D", "v", "P", "X", "<", ">", "h", "*", "p"]
 _COLOURS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#17becf",
             "#7f7f7f", "#bcbd22"]
@@ -37,7 +43,7 @@ LABEL_CHARS = 36
 
 
 #: the smallest text of a figure [pt]: the page never draws a figure below 1 px per pt (the SVG's
-#: min-width, ``_svg``), so this is at least 9 px on any screen (a 400 px phone scrolls the figure
+#: min-width, ``figure_svg``), so this is at least 9 px on any screen (a 400 px phone scrolls the figure
 #: in its box rather than shrink it)
 FONT_PT = 9
 #: the width of the page's full-width figures [in] (96 dpi: 576 px; at 1 px per pt, 432 px)
@@ -62,7 +68,7 @@ def short_label(text, max_chars: int = LABEL_CHARS) -> str:
     return f"{text[:head]}…{text[-(max_chars - 1 - head):]}"
 
 
-def _new_figure(width_in: float, height_in: float):
+def new_figure(width_in: float, height_in: float):
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(width_in, height_in), dpi=96, layout="constrained")
@@ -74,7 +80,7 @@ def _ticks(ax) -> None:
     ax.tick_params(labelsize=FONT_PT)
 
 
-def _svg(fig, name: str) -> str:
+def figure_svg(fig, name: str) -> str:
     """The figure as an inline ``<svg>`` element: no XML prolog, ids prefixed with ``name`` so
     several figures can share a page, a fixed hash salt and no date so the output is reproducible."""
     import matplotlib
@@ -100,11 +106,11 @@ def _svg(fig, name: str) -> str:
 
 
 def _empty_figure(name: str, message: str) -> str:
-    fig = _new_figure(6.0, 1.2)
+    fig = new_figure(6.0, 1.2)
     ax = fig.add_subplot()
     ax.axis("off")
     ax.text(0.5, 0.5, message, ha="center", va="center", fontsize=11, color="#555")
-    return _svg(fig, name)
+    return figure_svg(fig, name)
 
 
 def _padded(values) -> tuple[float, float]:
@@ -123,7 +129,7 @@ def figure_kt_hull_form(kt: pd.DataFrame, max_vessels: int = MAX_LEGEND_VESSELS)
     name = "fig-kt-hull-form"
     if kt is None or kt.empty:
         return _empty_figure(name, "no zigzag trial with an identified K′, T′")
-    fig = _new_figure(FIG_W_IN, 4.6)
+    fig = new_figure(FIG_W_IN, 4.6)
     ax = fig.add_subplot()
     forms = list(dict.fromkeys(kt["hull_form"]))
     vessels = list(dict.fromkeys(kt["vessel_id"]))
@@ -165,7 +171,7 @@ def figure_kt_hull_form(kt: pd.DataFrame, max_vessels: int = MAX_LEGEND_VESSELS)
         fig.legend(*ax.get_legend_handles_labels(), fontsize=FONT_PT, loc="outside lower center", ncol=3,
                    title=legend_title, title_fontsize=FONT_PT, frameon=False)
     ax.set_title("Nomoto indices per zigzag trial (output-error fit)", fontsize=10)
-    return _svg(fig, name)
+    return figure_svg(fig, name)
 
 
 #: the most vessels the fleet K′-T′ chart names (the farthest from their hull form first)
@@ -210,7 +216,7 @@ def figure_kt_dates(kt_vessel: pd.DataFrame, vessel_id: str) -> str:
     d["zz"] = zigzag_names(d["rudder_nominal_deg"], d["trigger_nominal_deg"])
     import matplotlib.dates as mdates
 
-    fig = _new_figure(5.0, 2.8)
+    fig = new_figure(5.0, 2.8)
     axes = fig.subplots(1, 2, sharex=True)
     loads = sorted(set(d["loading"]))
     zzs = sorted(set(d["zz"]))
@@ -243,7 +249,7 @@ def figure_kt_dates(kt_vessel: pd.DataFrame, vessel_id: str) -> str:
     fig.legend(*axes[0].get_legend_handles_labels(), fontsize=FONT_PT, loc="outside lower center", ncol=2,
                frameon=False)
     fig.suptitle(f"{short_label(vessel_id, 60)}: K′ and T′ by trial date", fontsize=10)
-    return _svg(fig, name)
+    return figure_svg(fig, name)
 
 
 def figure_imo_margins(imo: pd.DataFrame, max_bars: int = MAX_TRIAL_BARS) -> str:
@@ -267,7 +273,7 @@ def figure_imo_margins(imo: pd.DataFrame, max_bars: int = MAX_TRIAL_BARS) -> str
         d = d.assign(_w=worst).sort_values(["_w", "vessel_id"], kind="stable").reset_index(drop=True)
         labels, per = d["vessel_id"], "smallest per vessel, worst first"
     n = len(d)
-    fig = _new_figure(FIG_W_IN, 0.9 + 0.28 * n)
+    fig = new_figure(FIG_W_IN, 0.9 + 0.28 * n)
     ax = fig.add_subplot()
     y = list(range(n))
     h = 0.38
@@ -290,7 +296,7 @@ def figure_imo_margins(imo: pd.DataFrame, max_bars: int = MAX_TRIAL_BARS) -> str
                        Patch(facecolor="white", edgecolor="black", hatch="///", label="second overshoot (hatched)"),
                        Patch(facecolor="#d62728", edgecolor="black", label="fails")],
               fontsize=FONT_PT, loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=2, frameon=False)
-    return _svg(fig, name)
+    return figure_svg(fig, name)
 
 
 def figure_j_ranking(ranking: pd.DataFrame) -> str:
@@ -301,7 +307,7 @@ def figure_j_ranking(ranking: pd.DataFrame) -> str:
     if ranking is None or ranking.empty:
         return _empty_figure(name, "no vessel with a predicted J")
     n = len(ranking)
-    fig = _new_figure(FIG_W_IN, 0.9 + 0.3 * n)
+    fig = new_figure(FIG_W_IN, 0.9 + 0.3 * n)
     ax = fig.add_subplot()
     y = list(range(n))
     h = 0.38
@@ -316,7 +322,7 @@ def figure_j_ranking(ranking: pd.DataFrame) -> str:
     _ticks(ax)
     ax.grid(True, axis="x", color="#ddd")
     ax.legend(fontsize=FONT_PT, loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=2, frameon=False)
-    return _svg(fig, name)
+    return figure_svg(fig, name)
 
 
 def figure_gap_chain(chain: pd.DataFrame, vessel_id: str, xmax: float | None = None) -> str:
@@ -329,7 +335,7 @@ def figure_gap_chain(chain: pd.DataFrame, vessel_id: str, xmax: float | None = N
         return _empty_figure(name, f"{short_label(vessel_id, 60)}: no model-gap chain")
     c = chain.sort_values("step")
     labels = [short_label(f"{int(s)}: {e}") for s, e in zip(c["step"], c["effect"])]
-    fig = _new_figure(FIG_W_IN, 1.1 + 0.4 * len(c))
+    fig = new_figure(FIG_W_IN, 1.1 + 0.4 * len(c))
     ax = fig.add_subplot()
     y = list(range(len(c)))
     h = 0.38
@@ -351,7 +357,7 @@ def figure_gap_chain(chain: pd.DataFrame, vessel_id: str, xmax: float | None = N
         ax.set_xlim(0.0, 1.15 * float(xmax))   # room for the value labels
     else:
         ax.margins(x=0.12)
-    return _svg(fig, name)
+    return figure_svg(fig, name)
 
 
 

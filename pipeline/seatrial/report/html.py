@@ -55,7 +55,7 @@ SECTIONS = [
 
 # the page's building blocks (cells, tables, figures, sections) live in report/html_blocks.py,
 # so the sections in their own modules (turning_report, course_section) need not import this one
-from seatrial.report.html_blocks import _f, _g, cell_text, esc, figure, section, section_chunks, table  # noqa: E402, F401 - the page's building blocks
+from seatrial.report.html_blocks import cell_text, esc, figure, fmt_fixed, fmt_sig, section, section_chunks, table  # noqa: E402, F401 - the page's building blocks
 
 
 def section_overview(data: ReportData) -> str:
@@ -88,8 +88,9 @@ def section_overview(data: ReportData) -> str:
     cols += [("n_trials", "trials"), ("n_zigzags", "zigzags"), ("n_course_keeping", "course keeping"),
              ("first_date", "first trial"), ("last_date", "last trial")]
     vtab = table(vessels, cols, table_id="vessels-table",
-                 fmt={"block_coefficient": _f(3), "lpp_m": _f(2 if len(models) else 1), "lpp_full_scale_m": _f(1),
-                      "speed_kn": _f(2)})
+                 fmt={"block_coefficient": fmt_fixed(3), "lpp_m": fmt_fixed(2 if len(models) else 1),
+                      "lpp_full_scale_m": fmt_fixed(1),
+                      "speed_kn": fmt_fixed(2)})
     note = ""
     if len(models):
         items = "".join(f"<li><b>{esc(r.vessel_id)}</b>: a free-running model test at scale 1:{r.scale_ratio:g} "
@@ -159,10 +160,11 @@ def section_kt_hull_form(data: ReportData, svgs: dict | None = None) -> str:
     kt["zigzag"] = fleet_figures.zigzag_names(kt["rudder_nominal_deg"], kt["trigger_nominal_deg"])
     cols = [("vessel_id", "vessel"), ("trial_id", "trial"), ("zigzag", "zigzag"), ("K_prime", "K′ [-]"),
             ("T_prime", "T′ [-]")]
-    fmt = {"K_prime": _f(3), "T_prime": _f(3), "K": _g(4), "T": _g(4), "K_full_scale": _g(4), "T_full_scale": _g(4)}
+    fmt = {"K_prime": fmt_fixed(3), "T_prime": fmt_fixed(3),
+           "K": fmt_sig(4), "T": fmt_sig(4), "K_full_scale": fmt_sig(4), "T_full_scale": fmt_sig(4)}
     if kt["speed_mps"].notna().any():   # the speed K′ and T′ were made nondimensional with
         cols.append(("speed_mps", "U of K′, T′ [m/s]"))
-        fmt["speed_mps"] = _f(3)
+        fmt["speed_mps"] = fmt_fixed(3)
     if len(model_tests(data.vessels)):
         kt["scale"] = [scale_text(x) for x in kt["scale_ratio"]]
         cols += [("scale", "scale"), ("K", "K as tested [1/s]"), ("T", "T as tested [s]"),
@@ -291,7 +293,7 @@ def section_imo(data: ReportData, svgs: dict | None = None) -> str:
     vt = table(verdicts, [("vessel_id", "vessel"), ("verdict", "IMO verdict"), ("n_pass", "trials passed"),
                           ("n_fail", "trials failed"), ("n_not_assessed", "not assessed"),
                           ("min_margin_deg", "smallest margin [deg]"), ("failing_trials", "failing trials")],
-               table_id="imo-verdicts", fmt={"min_margin_deg": _f(1)},
+               table_id="imo-verdicts", fmt={"min_margin_deg": fmt_fixed(1)},
                row_class=lambda r: "bad" if r["verdict"] == "FAIL" else "")
     imo = data.imo.copy()
     imo["zigzag"] = fleet_figures.zigzag_names(imo["rudder_nominal_deg"], imo["trigger_nominal_deg"])
@@ -302,9 +304,10 @@ def section_imo(data: ReportData, svgs: dict | None = None) -> str:
                      ("first_margin_deg", "1st margin [deg]"), ("imo_second_overshoot_deg", "2nd overshoot [deg]"),
                      ("imo_second_limit_deg", "2nd limit [deg]"), ("second_margin_deg", "2nd margin [deg]"),
                      ("verdict", "verdict"), ("imo_reason", "reason")],
-               table_id="imo-trials", fmt={c: _f(1) for c in ("l_over_v_s", "imo_first_overshoot_deg", "imo_first_limit_deg",
-                                                              "first_margin_deg", "imo_second_overshoot_deg",
-                                                              "imo_second_limit_deg", "second_margin_deg")},
+               table_id="imo-trials",
+               fmt={c: fmt_fixed(1) for c in ("l_over_v_s", "imo_first_overshoot_deg", "imo_first_limit_deg",
+                                              "first_margin_deg", "imo_second_overshoot_deg",
+                                              "imo_second_limit_deg", "second_margin_deg")},
                row_class=lambda r: "bad" if r["verdict"] == "FAIL" else "")
     n_limited = int((imo["first_margin_deg"].notna() | imo["second_margin_deg"].notna()).sum())
     # a fleet's hundreds of trials fold away under their count; a few stay open
@@ -392,9 +395,9 @@ def section_j(data: ReportData, svgs: dict | None = None) -> str:
                                ("kp_change", "kp_change [deg/deg]"), ("kd_given", "kd_given [s]"),
                                ("kd_optimal", "kd_optimal [s]"), ("kd_change", "kd_change [s]")],
                            table_id=f"j-{cons}",
-                           fmt={"J_given_autopilot": _f(3), "J_optimal_autopilot": _f(3), "J_saving": _f(3),
-                                "kp_given": _f(2), "kp_optimal": _f(2), "kp_change": lambda v: f"{float(v):+.2f}",
-                                "kd_given": _f(1), "kd_optimal": _f(1), "kd_change": lambda v: f"{float(v):+.1f}"}))
+                           fmt={"J_given_autopilot": fmt_fixed(3), "J_optimal_autopilot": fmt_fixed(3), "J_saving": fmt_fixed(3),
+                                "kp_given": fmt_fixed(2), "kp_optimal": fmt_fixed(2), "kp_change": lambda v: f"{float(v):+.2f}",
+                                "kd_given": fmt_fixed(1), "kd_optimal": fmt_fixed(1), "kd_change": lambda v: f"{float(v):+.1f}"}))
     if not parts:
         parts.append('<p id="j-none">No vessel with a predicted J.</p>')
     intro = ("Hasegawa's criterion J: the share of propulsion power lost to steering in a standard seaway, "
@@ -441,7 +444,7 @@ def _gaps_body(data: ReportData, svgs=None) -> Iterator[str]:
             yield table(chain, [("step", "step"), ("effect", "effect"), ("gap_before_deg", "gap before [deg]"),
                                 ("gap_after_deg", "gap after [deg]"), ("delta_bic", "ΔBIC"),
                                 ("explanation", "why")],
-                        fmt={"gap_before_deg": _f(2), "gap_after_deg": _f(2), "delta_bic": _f(1)})
+                        fmt={"gap_before_deg": fmt_fixed(2), "gap_after_deg": fmt_fixed(2), "delta_bic": fmt_fixed(1)})
         if vid in data.narratives:
             yield ("<details><summary>narrative</summary>"
                    f"<pre>{html.escape(data.narratives[vid])}</pre></details>")

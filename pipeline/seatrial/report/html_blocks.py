@@ -13,6 +13,7 @@ import pandas as pd
 
 from seatrial.report.fleet_data import is_missing
 
+__all__ = ["cell_text", "esc", "figure", "fmt_fixed", "fmt_sig", "section", "section_chunks", "table"]
 
 def cell_text(v) -> str:
     """Text of a cell (not escaped): '' for NULL, yes/no, floats to 4 significant digits."""
@@ -71,9 +72,9 @@ def section_chunks(sec_id: str, title: str, body: Iterable[str], intro: str = ""
     yield "</section>"
 
 
-def _f(digits: int):
+def fmt_fixed(digits: int):
     return lambda v: f"{float(v):.{digits}f}"
 
 
-def _g(digits: int):
+def fmt_sig(digits: int):
     return lambda v: f"{float(v):#.{digits}g}"

@@ -30,7 +30,7 @@ import pandas as pd
 
 from seatrial.store.queries import report_sql
 
-__all__ = ["MOVE_FRACTION", "Snapshot", "digest", "log_trial_details", "snapshot"]
+__all__ = ["MOVE_FRACTION", "Snapshot", "digest", "digest_lines", "log_trial_details", "snapshot", "vessel_frame"]
 
 log = logging.getLogger(__name__)
 

@@ -11,6 +11,8 @@ import pandas as pd
 from seatrial.physics.nomoto import simulate_heading
 from seatrial.store.queries import report_sql
 
+__all__ = ["IMO_KEYS", "imo_of", "model_headings", "speed_properties", "summary_frames", "trace_inputs", "trial_events",
+           "uniform_grid"]
 
 def uniform_grid(frame: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
     """A uniform time grid over the frame at its median interval (seatrial.physics.grid) and the

@@ -5,7 +5,7 @@ One section, ``turning`` ("IMO turning ability"), hooked into ``report.html`` (i
 and ``page_chunks``, beside the zigzag's ``imo`` section). It reads what it shows itself, on a
 read-only connection to ``OUT/fleet.duckdb`` (view ``turning_trials``) and from each test's
 normalized Parquet (the track, seatrial.turning.frame_track), so ``fleet_data.ReportData`` is
-unchanged. The figures are matplotlib SVG like the rest of the page (``fleet_figures._svg``:
+unchanged. The figures are matplotlib SVG like the rest of the page (``fleet_figures.figure_svg``:
 no script, no font, byte-stable), in ship lengths with the original course up and starboard to
 the right, the rudder order at the origin.
 """
@@ -70,9 +70,9 @@ def track_in_lengths(frame: pd.DataFrame, row) -> tuple[np.ndarray, np.ndarray] 
 def figure_turning_track(across, along, row) -> str:
     """The track [L] of one turning test with its advance, transfer and tactical diameter marked
     (an inline SVG)."""
-    from seatrial.report.fleet_figures import _new_figure, _svg, short_label
+    from seatrial.report.fleet_figures import figure_svg, new_figure, short_label
 
-    fig = _new_figure(3.6, 3.6)
+    fig = new_figure(3.6, 3.6)
     ax = fig.add_subplot()
     ax.plot(across, along, color="#1f77b4", lw=1.2)
     ax.plot([0.0], [0.0], "k^", ms=6)
@@ -98,7 +98,7 @@ def figure_turning_track(across, along, row) -> str:
     ax.tick_params(labelsize=7)
     ax.grid(True, lw=0.3, alpha=0.5)
     ax.set_title(short_label(f"{row['vessel_id']} / {row['trial_id']}"), fontsize=8)
-    return _svg(fig, f"turning-{row['vessel_id']}-{row['trial_id']}")
+    return figure_svg(fig, f"turning-{row['vessel_id']}-{row['trial_id']}")
 
 
 def _verdict(p) -> str:
@@ -130,7 +130,7 @@ def figure_calls(out_dir: Path, con=None, df: pd.DataFrame | None = None) -> dic
 def section_turning(data, svgs=None) -> str:
     """The section's HTML (report.html's hook): the turning tests' table and their track plots
     (``svgs``: the page's drawn figures, ``(kind, key) -> SVG``; drawn here when absent)."""
-    from seatrial.report.html_blocks import _f, figure, section, table
+    from seatrial.report.html_blocks import figure, fmt_fixed, section, table
 
     intro = ("IMO resolution MSC.137(76) §5.3.1: in the 35° turning circle the advance (distance along the "
              "original course at 90° of heading change) must not exceed 4.5 L and the tactical diameter "
@@ -151,9 +151,9 @@ def section_turning(data, svgs=None) -> str:
             ("drift_angle_deg", "drift angle [deg]"), ("initial_turning_over_l", "to 10° [L]"),
             ("ability", "§5.3.1"), ("initial", "§5.3.2"), ("imo_reason", "reason"),
             ("not_measured", "not measured")]
-    fmt = {c: _f(2) for c in ("advance_over_l", "transfer_over_l", "tactical_diameter_over_l",
+    fmt = {c: fmt_fixed(2) for c in ("advance_over_l", "transfer_over_l", "tactical_diameter_over_l",
                               "steady_diameter_over_l", "speed_loss", "initial_turning_over_l")}
-    fmt.update({"rudder_deg": _f(1), "heading_change_deg": _f(0), "drift_angle_deg": _f(1)})
+    fmt.update({"rudder_deg": fmt_fixed(1), "heading_change_deg": fmt_fixed(0), "drift_angle_deg": fmt_fixed(1)})
     tt = table(df, cols, table_id="turning-tests", fmt=fmt,
                row_class=lambda r: "bad" if "FAIL" in (r["ability"], r["initial"]) else "")
     figs = []
