@@ -349,6 +349,10 @@ def test_vessel_imo_verdict_without_zigzags_is_not_assessed(writable):
         c.execute("UPDATE zigzag_characteristics SET imo_pass = NULL WHERE vessel_id = 'tanker-b'")
         rows = dict(c.execute("SELECT vessel_id, verdict FROM vessel_imo_verdict").fetchall())
         assert rows["bulker-x"] == "not assessed" and rows["tanker-b"] == "not assessed"
+        # a trial without a verdict (the pond's unsteady approaches) has overshoots but no margin:
+        # the run summary printed "IMO n/a, worst margin +18.3" for the pond model
+        margins = dict(c.execute("SELECT vessel_id, worst_margin_deg FROM vessel_imo_verdict").fetchall())
+        assert margins["tanker-b"] is None and margins["tanker-c"] is not None
         assert c.execute("SELECT imo_verdict, imo_not_assessed FROM vessel_summary "
                          "WHERE vessel_id = 'tanker-b'").fetchall() == [("not assessed", 4)]
     finally:

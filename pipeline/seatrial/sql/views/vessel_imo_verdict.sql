@@ -1,8 +1,9 @@
 -- IMO MSC.137(76) verdict per vessel (every vessel, one row): 'fail' when any of its zigzag trials fails,
 -- 'pass' when at least one is assessed and none fails, 'not assessed' otherwise (no zigzag trial, or no
 -- criterion applies to any). Counts of zigzag trials passed / failed / not assessed, the failed zigzag
--- types, and the worst margin [deg] (smallest limit - overshoot over the vessel's trials, < 0 = over the
--- limit) with its trial and zigzag type (zigzag_trials). Beside it the turning ability (turning_trials, MSC.137(76)
+-- types, and the worst margin [deg] (smallest limit - overshoot over the vessel's assessed trials, < 0 = over
+-- the limit; a trial without a verdict, e.g. no steady approach, has no margin here) with its trial and zigzag
+-- type (zigzag_trials). Beside it the turning ability (turning_trials, MSC.137(76)
 -- §5.3.1 and §5.3.2): turning_verdict 'fail' when any turning test fails either, 'pass' when one is assessed and
 -- none fails, 'not assessed' otherwise, with the counts and the largest advance and tactical diameter [L].
 -- column verdict: 'fail' (any zigzag trial fails) | 'pass' (one passes, none fails) | 'not assessed'
@@ -11,7 +12,7 @@
 -- column n_failed: [-] zigzag trials failing IMO
 -- column n_not_assessed: [-] zigzag trials no IMO criterion applies to
 -- column failed_zigzags: the zigzag types that fail, ', '-joined ('20/20')
--- column worst_margin_deg: [deg] smallest limit - overshoot over the vessel's zigzag trials (< 0: over the limit)
+-- column worst_margin_deg: [deg] smallest limit - overshoot over the vessel's zigzag trials with a verdict (< 0: over the limit)
 -- column worst_trial_id: the trial with worst_margin_deg
 -- column worst_zigzag: the zigzag type of worst_trial_id
 -- column turning_verdict: turning ability, MSC.137(76) §5.3.1-2: 'fail' (a turning test fails) | 'pass' | 'not assessed'
@@ -38,9 +39,9 @@ per_vessel AS (
            count(*) FILTER (WHERE imo_pass)           AS n_passed,
            count(*) FILTER (WHERE NOT imo_pass)       AS n_failed,
            count(*) FILTER (WHERE imo_pass IS NULL)   AS n_not_assessed,
-           min(imo_margin_deg)                        AS worst_margin_deg,
-           arg_min(trial_id, imo_margin_deg)          AS worst_trial_id,
-           arg_min(zigzag, imo_margin_deg)            AS worst_zigzag,
+           min(imo_margin_deg) FILTER (WHERE imo_pass IS NOT NULL)               AS worst_margin_deg,
+           arg_min(trial_id, imo_margin_deg) FILTER (WHERE imo_pass IS NOT NULL) AS worst_trial_id,
+           arg_min(zigzag, imo_margin_deg) FILTER (WHERE imo_pass IS NOT NULL)   AS worst_zigzag,
            string_agg(DISTINCT zigzag, ', ' ORDER BY zigzag) FILTER (WHERE NOT imo_pass) AS failed_zigzags
     FROM zigzag_trials
     GROUP BY vessel_id
