@@ -44,9 +44,8 @@ def test_the_check_finds_a_stale_entry(tmp_path):
 
 def test_a_listed_test_is_marked_slow_and_another_is_not():
     """conftest's hook marks a listed test (every parameter of it) and leaves the others alone."""
-    import pytest
-
     import conftest
+    import pytest
 
     class Item:
         def __init__(self, path: str, name: str):
