@@ -466,3 +466,27 @@ def test_a_fleet_chart_marks_each_vessel_and_names_its_outliers():
     finally:
         Figure.savefig = real
     assert drawn["xlim"][1] >= 8.05 and drawn["font"] >= fleet_figures.FONT_PT
+
+
+def test_the_report_shows_the_checks_it_is_given_and_does_not_run_them_again(sample_run, tmp_path, monkeypatch):
+    """A run runs the data checks once (run.driver._check_and_count) and hands their results to
+    the fleet report (write_report(out, check_results)): the page shows those, and the checks
+    are not run a second time (1.2 s on the 1000-trial bench fleet). Without results the report
+    runs them itself, as `seatrial report` does."""
+    from seatrial.store import checks as store_checks
+
+    src, _ = sample_run
+    out = tmp_path / "out"
+    shutil.copytree(src, out, ignore=shutil.ignore_patterns("normalized", ".seatrial.lock"))
+    given = [store_checks.CheckResult("given_check_one", "a check the caller ran", 0),
+             store_checks.CheckResult("given_check_two", "another, failing", 3)]
+
+    def no_checks(con):
+        raise AssertionError("the report ran the checks again")
+
+    with monkeypatch.context() as m:
+        m.setattr(store_checks, "run_checks", no_checks)
+        page = fleet_report.write_report(out, given).read_text(encoding="utf-8")
+    assert "given_check_one" in page and "given_check_two" in page
+    own = fleet_report.write_report(out).read_text(encoding="utf-8")
+    assert "given_check_one" not in own and "kt_positive" in own

@@ -103,12 +103,13 @@ def is_missing(v) -> bool:
     return isinstance(v, float) and math.isnan(v)
 
 
-def load_report_data(out_dir: Path, con=None, checks: bool = True) -> ReportData:
+def load_report_data(out_dir: Path, con=None, checks: bool | list = True) -> ReportData:
     """Read everything the report needs from ``OUT/fleet.duckdb`` (read-only) and
     ``OUT/run_summary.json``. Raises FileNotFoundError when there is no database. ``con``: an
     open connection to read instead (the run's own, to draw the figures before the database
     is put in place; it is left open). ``checks=False``: the data checks are not run (the
-    figures do not show them; the run's driver runs them once, after)."""
+    figures do not show them; the run's driver runs them once, after); a list: the results of
+    ``store.checks.run_checks`` on this database already (the run's own), shown as they are."""
     from seatrial.store.checks import run_checks
 
     out_dir = Path(out_dir)
@@ -133,7 +134,7 @@ def load_report_data(out_dir: Path, con=None, checks: bool = True) -> ReportData
         trials = con.execute(report_sql("fleet_trials", loading=loading_sql)).df()
         file_counts = con.execute(report_sql("fleet_file_counts")).df()
         rejected = con.execute(report_sql("fleet_rejected")).df()
-        check_results = run_checks(con) if checks else []
+        check_results = list(checks) if isinstance(checks, list) else run_checks(con) if checks else []
         last_run, last_run_source = _last_run(con, out_dir)
         kt = con.execute(report_sql("fleet_kt", loading=loading_sql, lam=lam, full_k=full_k, full_t=full_t,
                                     speed=speed)).df()

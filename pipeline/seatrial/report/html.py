@@ -565,15 +565,16 @@ def draw_figures(con, out_dir: Path, executor) -> int:
     return fleet_figures.fill_cache(list(calls.values()), figure_cache_dir(out_dir), executor)
 
 
-def write_report(out_dir: Path) -> Path:
+def write_report(out_dir: Path, check_results: list | None = None) -> Path:
     """Write ``OUT/report/index.html`` from ``OUT/fleet.duckdb`` (read-only) and return its path.
     Written to a temporary name and renamed, so a reader never sees half a page. The figures
     come from the figure cache when their inputs are unchanged (a nightly run redraws only
     the vessels it changed); the cache keeps only this page's figures. The page is written
     piece by piece and each figure read from the cache as it is written, so the memory this
-    takes does not grow with the fleet (measured: see docs/report.md)."""
+    takes does not grow with the fleet (measured: see docs/report.md). ``check_results``: the
+    data checks the caller ran on this database (the run's driver, just before), not run again."""
     out_dir = Path(out_dir)
-    data = load_report_data(out_dir)
+    data = load_report_data(out_dir, checks=True if check_results is None else check_results)
     cache = figure_cache_dir(out_dir)
     calls = figure_calls(data)
     svgs = fleet_figures.CachedFigures(dict(zip(calls, fleet_figures.ensure_cached(list(calls.values()), cache))))

@@ -150,10 +150,11 @@ def run(opts: RunOptions) -> RunSummary:
                 from seatrial.report import run_digest
 
                 before = run_digest.snapshot(con)
+                checks: list | None = None
                 try:
                     _run_locked(con, entries, archive, out, opts, summary)
                     kill_point("analysed")
-                    _check_and_count(con, opts, summary)
+                    checks = _check_and_count(con, opts, summary)
                     _digest(con, before, summary)
                 except BaseException as exc:
                     failure = _run_failure(exc, term.received, out)
@@ -169,7 +170,7 @@ def run(opts: RunOptions) -> RunSummary:
             kill_point("replaced")
             if opts.report:
                 t_report = time.perf_counter()
-                summary.report_path = _write_fleet_report(out, summary)
+                summary.report_path = _write_fleet_report(out, summary, checks)
                 summary.timings["report"] = time.perf_counter() - t_report
     summary.timings["total"] = time.perf_counter() - t_start
     log.info("run %s done: %d ingested, %d rejected, %d unchanged, %d missing, exit %d (%.1f s)",
@@ -218,15 +219,19 @@ def _run_failure(exc: BaseException, sigterm: bool, out: Path) -> BaseException:
     return as_write_error(exc, Path(out) / DB_NAME) or exc
 
 
-def _check_and_count(con, opts: RunOptions, summary: RunSummary) -> None:
+def _check_and_count(con, opts: RunOptions, summary: RunSummary) -> list:
     """Run the data checks of sql/checks/ and count the files rejected in the ledger; sets
-    the run's exit code. Reads only."""
+    the run's exit code and returns the checks' results (the fleet report shows them, without
+    running them again: 1.2 s on a 1000-trial fleet; no check reads the runs table, the one
+    table written after them). Reads only."""
     from seatrial.store.checks import run_checks
 
     db.sandbox(con)  # the checks read only the database, as `seatrial check` does
-    summary.failed_checks = [(c.name, c.n_rows, c.description) for c in run_checks(con) if not c.passed]
+    results = run_checks(con)
+    summary.failed_checks = [(c.name, c.n_rows, c.description) for c in results if not c.passed]
     summary.rejected_in_ledger = con.execute("SELECT count(*) FROM files WHERE status = 'rejected'").fetchone()[0]
     summary.exit_code = run_exit_code(summary, opts.strict)
+    return results
 
 
 def _digest(con, before, summary: RunSummary) -> None:
@@ -240,14 +245,14 @@ def _digest(con, before, summary: RunSummary) -> None:
         summary.warnings.append(f"run summary not made: {type(exc).__name__}: {exc}")
 
 
-def _write_fleet_report(out: Path, summary: RunSummary) -> str | None:
+def _write_fleet_report(out: Path, summary: RunSummary, check_results: list | None = None) -> str | None:
     """Write OUT/report/index.html from the database just put in place (under the lock, after
     the write connection is closed: DuckDB refuses a read-only connection in the process while
     a read-write one is open). A report that cannot be written is a warning, never a failed run."""
     try:
         from seatrial.report import html as fleet_report
 
-        return str(fleet_report.write_report(out))
+        return str(fleet_report.write_report(out, check_results))
     except OutputWriteError:  # a full disk fails the run like any other write
         raise
     except Exception as exc:  # noqa: BLE001 - the report must not fail the nightly run
