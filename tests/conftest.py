@@ -56,7 +56,8 @@ def pytest_collection_modifyitems(config, items):
         if E2E_DIR in path.parents:
             item.add_marker(pytest.mark.e2e)
         name = getattr(item, "originalname", None) or item.name.split("[")[0]
-        if f"{path.relative_to(root).as_posix()}::{name}" in slow:
+        rel = path.relative_to(root).as_posix()
+        if rel in slow or f"{rel}::{name}" in slow:
             item.add_marker(pytest.mark.slow)
 
 

@@ -19,12 +19,13 @@ def _test_functions(path: Path) -> set[str]:
 
 
 def missing(entries: set[str], root: Path) -> list[str]:
-    """The entries (path::function) whose file or test function does not exist under ``root``."""
+    """The entries (path::function, or path: a whole module) whose file or test function does
+    not exist under ``root``."""
     out = []
     for e in sorted(entries):
-        path, _, fn = e.partition("::")
+        path, sep, fn = e.partition("::")
         f = root / path
-        if not fn or not f.is_file() or fn not in _test_functions(f):
+        if not f.is_file() or not f.name.startswith("test_") or (sep and fn not in _test_functions(f)):
             out.append(e)
     return out
 
@@ -38,8 +39,9 @@ def test_every_listed_slow_test_exists():
 def test_the_check_finds_a_stale_entry(tmp_path):
     (tmp_path / "tests").mkdir()
     (tmp_path / "tests" / "test_a.py").write_text("def test_kept():\n    pass\n")
-    assert missing({"tests/test_a.py::test_kept", "tests/test_a.py::test_gone", "tests/test_b.py::test_x"},
-                   tmp_path) == ["tests/test_a.py::test_gone", "tests/test_b.py::test_x"]
+    assert missing({"tests/test_a.py::test_kept", "tests/test_a.py::test_gone", "tests/test_b.py::test_x",
+                    "tests/test_a.py", "tests/test_c.py"},
+                   tmp_path) == ["tests/test_a.py::test_gone", "tests/test_b.py::test_x", "tests/test_c.py"]
 
 
 def test_a_listed_test_is_marked_slow_and_another_is_not():
@@ -57,8 +59,9 @@ def test_a_listed_test_is_marked_slow_and_another_is_not():
 
     listed = sorted(slow_tests())[0]
     path, _, fn = listed.partition("::")
+    module = sorted(e for e in slow_tests() if "::" not in e)[0]
     items = [Item(path, fn + "[a]"), Item(path, fn), Item(path, "test_not_listed_here"),
-             Item("tests/e2e/test_x.py", "test_y")]
+             Item("tests/e2e/test_x.py", "test_y"), Item(module, "test_any_of_the_module")]
     conftest.pytest_collection_modifyitems(None, items)
-    assert [i.marks for i in items] == [["slow"], ["slow"], [], ["e2e"]]
+    assert [i.marks for i in items] == [["slow"], ["slow"], [], ["e2e"], ["slow"]]
     assert pytest.mark.slow.name == "slow"
