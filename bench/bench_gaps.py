@@ -134,6 +134,9 @@ GAP_MODULES = ("physics.cells", "physics.plants", "physics.effects", "physics.ga
 
 #: seatrial.common's modules, which were top-level modules of the package before issue #20
 OLD_COMMON_NAMES = ("errors", "rows", "names", "atomic", "resources", "columns", "logs")
+#: names a revision's GAP_MODULES import from the shared modules that issue #20's naming rule renamed
+#: (module -> {old name: current name}), given to the old code for the time of its import
+OLD_NAMES = {"seatrial.physics.nomoto": {"_check_uniform": "check_uniform"}}
 
 
 def gaps_at_revision(rev: str = BASE_REV):
@@ -166,6 +169,13 @@ def gaps_at_revision(rev: str = BASE_REV):
     aliases = {f"seatrial.{m}": importlib.import_module(f"seatrial.common.{m}") for m in OLD_COMMON_NAMES
                if f"seatrial.{m}" not in sys.modules}
     sys.modules.update(aliases)
+    renamed = []
+    for modname, names in OLD_NAMES.items():
+        m = importlib.import_module(modname)
+        for old, new in names.items():
+            if not hasattr(m, old):
+                setattr(m, old, getattr(m, new))
+                renamed.append((m, old))
     saved = {n: sys.modules.get(n) for n in full}
     attrs = {n: getattr(sys.modules[n.rpartition(".")[0]], n.rpartition(".")[2], None) for n in full}
     mod = None
@@ -177,6 +187,8 @@ def gaps_at_revision(rev: str = BASE_REV):
             setattr(sys.modules[n.rpartition(".")[0]], n.rpartition(".")[2], mod)
             spec.loader.exec_module(mod)
     finally:
+        for m, old in renamed:
+            delattr(m, old)
         for n in aliases:
             sys.modules.pop(n, None)
         for n in full:

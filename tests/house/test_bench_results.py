@@ -133,3 +133,23 @@ def test_the_benches_run_with_one_blas_thread():
                           "print(os.environ.get('OPENBLAS_NUM_THREADS'), os.environ.get('OMP_NUM_THREADS'))"],
                          capture_output=True, text=True, env=env, check=True)
     assert out.stdout.split() == ["1", "1"], out.stdout
+
+
+def test_the_gaps_bench_loads_its_baseline_revision_beside_the_current_code():
+    """bench_gaps.cpu_ratio times seatrial.gaps of BASE_REV against today's in one process: the old
+    modules must import against today's package. The naming rule (issue #20) renamed a name they
+    import (nomoto._check_uniform), which broke `make bench`'s gaps bench; OLD_NAMES gives it to
+    them for the time of the import only. Skips where the clone has no history (shallow)."""
+    from bench import bench_gaps
+
+    have = subprocess.run(["git", "-C", str(REPO), "cat-file", "-e", f"{bench_gaps.BASE_REV}^{{commit}}"],
+                          capture_output=True)
+    if have.returncode != 0:
+        pytest.skip(f"revision {bench_gaps.BASE_REV[:8]} is not in this clone (shallow?)")
+    import seatrial.gaps
+    import seatrial.physics.nomoto as nomoto
+
+    old = bench_gaps.gaps_at_revision()
+    assert old is not seatrial.gaps and callable(old.vessel_gaps)
+    assert sys.modules["seatrial.gaps"] is seatrial.gaps  # today's modules are back
+    assert not hasattr(nomoto, "_check_uniform")          # the old name was lent for the import only
