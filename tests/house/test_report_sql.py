@@ -145,11 +145,16 @@ def fresh_db(tmp_path_factory):
 def test_report_sql_binds_against_a_fresh_database(fresh_db, path):
     """PREPARE parses and binds (tables, views, columns, functions) without running it; the
     UPDATE of trace_set_path.sql included."""
+    sql = report_sql(path.stem)
     try:
-        fresh_db.execute(f"PREPARE report_stmt AS {report_sql(path.stem)}")
+        fresh_db.execute(f"PREPARE report_stmt AS {sql}")
     except duckdb.Error as exc:
         pytest.fail(f"{path.name} does not bind against the schema: {exc}")
+    (params,) = fresh_db.execute("SELECT parameter_types FROM duckdb_prepared_statements() "
+                                 "WHERE name = 'report_stmt'").fetchone()
     fresh_db.execute("DEALLOCATE PREPARE report_stmt")
+    # the statement as DuckDB bound it takes exactly the file's $parameters (NULL: none)
+    assert len(params or []) == len(set(re.findall(r"\$(\w+)", sql))), f"{path.name}: its $parameters as bound"
 
 
 def test_binding_catches_a_wrong_column(fresh_db):
