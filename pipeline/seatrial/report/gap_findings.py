@@ -17,7 +17,7 @@ from seatrial.physics.imo import zigzag_label
 from seatrial.report.fleet_data import ReportData, is_missing
 from seatrial.report.html_blocks import esc
 
-__all__ = ["ACTIONS", "IMO_COLUMNS", "NOT_THE_EFFECTS", "findings", "findings_block", "findings_table", "fitted_text",
+__all__ = ["ACTIONS", "IMO_COLUMNS", "NOT_THE_EFFECTS", "findings_block", "findings_table", "fitted_text",
            "inputs_by_vessel", "vessel_findings"]
 
 #: what to do about each effect ({...} filled from the fit and the failing trial)
@@ -104,12 +104,6 @@ def _failures(imo: pd.DataFrame, vid: str) -> list[dict]:
                             "first_side": _side(r.first_side), "side": "port" if _side(r.first_side) < 0 else "starboard",
                             "which": which, "overshoot_deg": float(o), "limit_deg": float(lim)})
     return out
-
-
-def findings(data: ReportData) -> dict[str, list[dict]]:
-    """Per vessel, per effect of its chain (step > 0): ``{step, effect, fitted, failures,
-    action}`` (:func:`vessel_findings` of each vessel with a chain)."""
-    return {vid: vessel_findings(*args) for vid, args in inputs_by_vessel(data).items()}
 
 
 #: the columns of view imo_results the findings read (:func:`_failures`)
